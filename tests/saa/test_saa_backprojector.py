@@ -120,3 +120,36 @@ def test_fused_kernel_equals_the_eager_path(remove_rvp):
     ref = eager.image()
     assert np.linalg.norm(fused.image() - ref) / np.linalg.norm(ref) < 1e-5
     np.testing.assert_array_equal(fused.counts(), eager.counts())
+
+
+def test_tile_classification_agrees_with_the_voxel_mask():
+    """A tile called wholly inside (outside) a sensor's FoV has an all-true (all-false) voxel
+    mask, for random tiles and poses (the culling that skips per-voxel masks is exact)."""
+    rng = np.random.default_rng(3)
+    axis = range_compress(np.zeros((1, 3, 4, 128), np.complex64), CONFIG)[1]
+    fov = FieldOfView(azimuth_deg=50, elevation_deg=20, min_range_m=0.3, max_range_m=3.0)
+    grid = VoxelGrid((-4, 4, -4, 4, -2, 2), 0.1)
+    bp = BackProjector(grid, axis, fov=fov)
+    n = 400
+    spos = torch.as_tensor(rng.uniform(-1, 1, (n, 3)))
+    rot = torch.as_tensor(Rotation.random(n, random_state=4).as_matrix(), dtype=torch.float32)
+    limits = (True, fov.min_range_m, fov.max_range_m,
+              torch.tensor([fov.min_range_m**2, fov.max_range_m**2,
+                            np.cos(fov.azimuth_rad), np.cos(fov.elevation_rad) ** 2],
+                           dtype=torch.float32))
+    counts = {"inside": 0, "outside": 0, "partial": 0}
+    for _ in range(40):
+        lo = rng.uniform(-3.5, 3.0, 3)
+        centres = torch.as_tensor(VoxelGrid((lo[0], lo[0] + 0.4, lo[1], lo[1] + 0.4, lo[2],
+                                             lo[2] + 0.3), 0.05).centres().reshape(-1, 3))
+        origin = centres.mean(dim=0)
+        u = (centres - origin).to(torch.float32)
+        radius = float(torch.linalg.vector_norm(u, dim=1).max())
+        inside, outside = bp._classify_tile(origin, radius, spos, rot, limits)
+        mask = bp._fov_mask(u, (spos - origin).to(torch.float32), rot, limits)
+        assert not bool((inside & outside).any())
+        assert bool(mask[inside].all()) and not bool(mask[outside].any())
+        counts["inside"] += int(inside.sum())
+        counts["outside"] += int(outside.sum())
+        counts["partial"] += int((~inside & ~outside).sum())
+    assert min(counts.values()) > 100, counts  # every case occurred

@@ -32,7 +32,7 @@ import torch
 from dreampcd.errors import ConfigError, FormatError
 from dreampcd.radar.config import SPEED_OF_LIGHT
 from dreampcd.saa.fov import FieldOfView
-from dreampcd.saa.fused_kernel import fused_contributions
+from dreampcd.saa.fused_kernel import COMPILE_OPTIONS, fov_mask, fused_contributions
 from dreampcd.saa.grid import VoxelGrid
 from dreampcd.saa.range_compression import RangeAxis
 
@@ -85,7 +85,9 @@ class BackProjector:
         self.updates = 0  # voxel x channel x position products computed (for throughput)
         self._tile = _tile_shape(grid.shape, self.tile_voxels)
         # optional fused kernel (torch.compile): fixed shapes, so chunks are padded to them
-        self._fused = torch.compile(fused_contributions, dynamic=False) if compile else None
+        self._fused = (torch.compile(fused_contributions, dynamic=False, options=COMPILE_OPTIONS)
+                       if compile else None)
+        self._mask = torch.compile(fov_mask, dynamic=True) if compile else fov_mask
 
     # ------------------------------------------------------------------ results
     def image(self) -> np.ndarray:
@@ -139,6 +141,8 @@ class BackProjector:
                               f"{(n_pos, n_tx, n_rx, 3)}, got {tx.shape} and {rx.shape}")
         if n_pos == 0:
             return
+        if not (np.isfinite(tx).all() and np.isfinite(rx).all()):
+            raise FormatError("tx_positions and rx_positions must be finite (found NaN or inf)")
         use_angles = sensor_rotations is not None and self.fov is not None
         if sensor_positions is None:
             sensor_positions = tx.mean(axis=1)
@@ -160,7 +164,11 @@ class BackProjector:
         rx_t = torch.as_tensor(np.ascontiguousarray(rx), **f64)
         spos_t = torch.as_tensor(spos, **f64)
         srot_t = torch.as_tensor(np.array(srot, np.float32), device=dev)
-        limits = (use_angles, min_range, max_range)
+        angles = ((math.cos(self.fov.azimuth_rad), math.cos(self.fov.elevation_rad) ** 2)
+                  if use_angles else (0.0, 0.0))
+        limits = (use_angles, min_range, max_range,
+                  torch.tensor([min_range**2, max_range**2, *angles], dtype=torch.float32,
+                               device=dev))
         for index in self.grid.tiles(self._tile):
             self._project_tile(index, table, tx_t, rx_t, spos_t, srot_t, limits)
         self.n_positions += n_pos
@@ -188,23 +196,30 @@ class BackProjector:
         cnt = torch.zeros(n_vox, dtype=torch.int32, device=dev)
         batch = max(1, self.chunk_elements // (n_ch * n_vox))
         mask_batch = max(batch, (1 << 19) // n_vox)  # FoV masks and line constants at once
+        radius = float(torch.linalg.vector_norm(u, dim=1).max())
         for m0 in range(0, n_pos, mask_batch):
             m1 = min(n_pos, m0 + mask_batch)
-            mask = self._fov_mask(u, (spos_t[m0:m1] - origin).to(torch.float32), srot_t[m0:m1],
-                                  limits)
-            keep = mask.any(dim=1)
-            n_keep = int(keep.sum())
+            inside, outside = self._classify_tile(origin, radius, spos_t[m0:m1],
+                                                  srot_t[m0:m1], limits)
+            rows = torch.nonzero(~outside).squeeze(1)
+            maskf = torch.ones(len(rows), n_vox, dtype=torch.float32, device=dev)
+            partial = torch.nonzero(~inside[rows]).squeeze(1)
+            if len(partial):  # only positions whose FoV boundary crosses the tile need a mask
+                at = rows[partial] + m0
+                maskf[partial] = self._fov_mask(u, (spos_t[at] - origin).to(torch.float32),
+                                                srot_t[at], limits).to(torch.float32)
+                seen = maskf.any(dim=1)
+                if not bool(seen.all()):
+                    rows, maskf = rows[seen], maskf[seen]
+            n_keep = len(rows)
             if n_keep == 0:
                 continue  # this tile is outside every FoV of these positions
-            cnt += mask.sum(dim=0, dtype=torch.int32) * n_ch
+            cnt += maskf.sum(dim=0).to(torch.int32) * n_ch
             if n_keep == m1 - m0:  # contiguous: views, no copies
                 parts = (table[m0:m1], tx_t[m0:m1], rx_t[m0:m1])
             else:
-                rows = torch.nonzero(keep).squeeze(1)
-                mask = mask[rows]
                 parts = (table[rows + m0], tx_t[rows + m0], rx_t[rows + m0])
             lines = self._line_constants(origin, parts[1], parts[2])
-            maskf = mask.to(torch.float32)
             usq = (u * u).sum(dim=1)
             for b0 in range(0, n_keep, batch):
                 b1 = min(n_keep, b0 + batch)
@@ -212,10 +227,11 @@ class BackProjector:
                               b1 * n_tx * (n_rx if k.startswith("rx") else 1)]
                          for k, v in lines.items()}
                 if self._fused is not None:
-                    contrib = self._fused_chunk(u, usq, parts[0][b0:b1], chunk, batch)
+                    acc += self._fused_chunk(u, usq, parts[0][b0:b1], chunk, maskf[b0:b1],
+                                             batch)
                 else:
                     contrib = self._contributions(u, usq, parts[0][b0:b1], chunk)
-                acc += (contrib * maskf[b0:b1]).sum(dim=0)
+                    acc += (contrib * maskf[b0:b1]).sum(dim=0)
                 self.updates += (b1 - b0) * n_ch * n_vox
         self._sum[index] += acc.view(self._sum[index].shape)
         self._count[index] += cnt.view(self._count[index].shape)
@@ -249,19 +265,36 @@ class BackProjector:
             "rx_slope": (-psi1).to(torch.float32),
         }
 
+    def _classify_tile(self, origin, radius: float, spos, rot, limits):
+        """bool (P,) ``inside`` and ``outside``: whether the sphere of the given radius around
+        the tile origin lies wholly inside, or wholly outside, the FoV of each sensor (spos
+        float64 (P, 3), rot ``world_R_sensor`` (P, 3, 3)). Conservative (a margin of 0.1 mm
+        and 0.1 %), so that the voxel mask of an ``inside`` tile would be all true and that
+        of an ``outside`` tile all false; the other tiles get the voxel mask."""
+        use_angles, r_min, r_max, _ = limits
+        rho = radius * 1.001 + 1e-4
+        s = torch.einsum("pji,pj->pi", rot.to(torch.float64), origin - spos)  # sensor frame
+        dist = torch.linalg.vector_norm(s, dim=1)
+        inside = (dist - rho >= r_min) & (dist + rho <= r_max)
+        outside = (dist + rho < r_min) | (dist - rho > r_max)
+        if use_angles:
+            dxy = torch.hypot(s[:, 0], s[:, 1])
+            az = torch.atan2(s[:, 0], s[:, 1]).abs()
+            el = torch.atan2(s[:, 2], dxy).abs()
+            d_az = torch.asin((rho / dxy).clamp(max=1.0))
+            d_el = torch.asin((rho / dist).clamp(max=1.0))
+            fov = self.fov
+            inside &= (dxy > rho) & (az + d_az <= fov.azimuth_rad) & (el + d_el
+                                                                      <= fov.elevation_rad)
+            outside |= ((dxy > rho) & (az - d_az > fov.azimuth_rad)) | (
+                (dist > rho) & (el - d_el > fov.elevation_rad))
+        return inside, outside
+
     def _fov_mask(self, u, q_sensor, rot, limits) -> torch.Tensor:
         """bool (P, V): voxels u (V, 3) (tile frame) inside the FoV of sensors at q (P, 3) with
-        rotations ``world_R_sensor`` (P, 3, 3)."""
-        use_angles, min_range, max_range = limits
-        local = torch.bmm(u[None] - q_sensor[:, None], rot)  # rows of R^T (v - p)
-        x, y, z = local.unbind(-1)
-        rng2 = x * x + y * y + z * z
-        mask = (rng2 >= min_range**2) & (rng2 <= max_range**2)
-        if use_angles:  # |az| <= A  <=>  y >= cos(A) rho;  |el| <= E  <=>  rho^2 >= cos^2(E) r^2
-            rho2 = x * x + y * y
-            mask &= y >= math.cos(self.fov.azimuth_rad) * rho2.sqrt()
-            mask &= rho2 >= math.cos(self.fov.elevation_rad) ** 2 * rng2
-        return mask
+        rotations ``world_R_sensor`` (P, 3, 3) (`fused_kernel.fov_mask`)."""
+        use_angles, _, _, values = limits
+        return self._mask(u, q_sensor, rot, values, use_angles)
 
     def _contributions(self, u, usq, table, lines) -> torch.Tensor:
         """complex64 (Pb, V): each position's focused contribution summed over TX/RX pairs.
@@ -311,15 +344,18 @@ class BackProjector:
         per_im = out_im.view(n_pos, n_tx * n_rx, n_vox).sum(dim=1)
         return torch.complex(per_re, per_im)
 
-    def _fused_chunk(self, u, usq, table, lines, batch: int) -> torch.Tensor:
-        """`fused_contributions` on a chunk padded to ``batch`` positions and a full tile."""
+    def _fused_chunk(self, u, usq, table, lines, maskf, batch: int) -> torch.Tensor:
+        """complex64 (V,): `fused_contributions` on a chunk padded to ``batch`` positions and
+        a full tile (padded voxels and positions have a zero mask)."""
         n_pos, n_tx, n_rx, n_bins = table.shape
         n_vox, full = u.shape[0], int(np.prod(self._tile))
         if n_vox < full:
             u = torch.cat([u, u.new_zeros(full - n_vox, 3)])
             usq = torch.cat([usq, usq.new_zeros(full - n_vox)])
-        if n_pos < batch:  # padded positions: zero profiles, so zero contributions
+            maskf = torch.cat([maskf, maskf.new_zeros(n_pos, full - n_vox)], dim=1)
+        if n_pos < batch:
             table = torch.cat([table, table.new_zeros(batch - n_pos, n_tx, n_rx, n_bins)])
+            maskf = torch.cat([maskf, maskf.new_zeros(batch - n_pos, full)])
             lines = {k: torch.cat([v, v[-1:].expand(v.shape[0] // n_pos * (batch - n_pos),
                                                     *v.shape[1:])])
                      for k, v in lines.items()}
@@ -329,10 +365,10 @@ class BackProjector:
                                                   / SPEED_OF_LIGHT**2)
         re, im = self._fused(u, usq, lines["tx_q"], lines["tx_n"], lines["tx_n2"],
                              lines["rx_q"], lines["rx_n"], lines["rx_n2"], lines["rx_kappa0"],
-                             lines["rx_angle0"], lines["rx_slope"],
+                             lines["rx_angle0"], lines["rx_slope"], maskf,
                              1.0 / axis.round_trip_per_bin_m, curvature,
                              floats.reshape(-1, n_bins, 4), n_tx, n_rx)
-        return torch.complex(re[:n_pos, :n_vox], im[:n_pos, :n_vox])
+        return torch.complex(re[:n_vox], im[:n_vox])
 
     def _workspace(self, n_pos: int, n_tx: int, n_rx: int, n_vox: int) -> dict:
         key = (n_pos, n_tx, n_rx, n_vox)
