@@ -70,7 +70,7 @@ class BackProjector:
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise ConfigError("device 'cuda' was requested but torch finds no CUDA GPU")
         gpu = self.device.type != "cpu"
-        self.tile_voxels = int(tile_voxels or (1 << 18 if gpu else 1 << 13))
+        self.tile_voxels = int(tile_voxels or (1 << 18 if gpu else 1 << 14))
         self.chunk_elements = int(chunk_elements or (1 << 24 if gpu else
                                                      1 << 18 if compile else 1 << 16))
         need = grid.n_voxels * 12
@@ -323,10 +323,9 @@ class BackProjector:
         weight = kappa.frac_()
         gathered = ws["gathered"]  # complex128 (n_lines, V) = 4 float32 per entry
         torch.gather(table.view(n_lines, n_bins), 1, index, out=gathered)
-        planar = ws["planar"]  # (n_lines, 4, V): re, im, d re, d im
-        planar.copy_(torch.view_as_real(gathered).view(torch.float32).permute(0, 2, 1))
-        re = planar[:, 0].addcmul_(weight, planar[:, 2])
-        im = planar[:, 1].addcmul_(weight, planar[:, 3])
+        packed = torch.view_as_real(gathered).view(torch.float32)  # (n_lines, V, 4)
+        re = torch.addcmul(packed[..., 0], weight, packed[..., 2], out=ws["re"])
+        im = torch.addcmul(packed[..., 1], weight, packed[..., 3], out=ws["im"])
         # phase removed: psi(d0 + delta) = psi0 + psi1 delta (+ psi2 delta^2, exact quadratic)
         angle = ws["angle"]  # -psi, so that the factor is exp(+j angle)
         torch.mul(delta, lines["rx_slope"], out=angle).add_(lines["rx_angle0"])
@@ -384,7 +383,7 @@ class BackProjector:
                 "num": buf(n_lines, n_vox), "den": buf(n_lines, n_vox),
                 "kappa": buf(n_lines, n_vox), "index": buf(n_lines, n_vox, dtype=torch.int64),
                 "gathered": buf(n_lines, n_vox, dtype=torch.complex128),
-                "planar": buf(n_lines, 4, n_vox), "angle": buf(n_lines, n_vox),
+                "re": buf(n_lines, n_vox), "im": buf(n_lines, n_vox), "angle": buf(n_lines, n_vox),
                 "cos": buf(n_lines, n_vox), "sin": buf(n_lines, n_vox),
                 "out_re": buf(n_lines, n_vox), "out_im": buf(n_lines, n_vox),
             }
