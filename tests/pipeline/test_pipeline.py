@@ -118,3 +118,15 @@ def test_network_inputs_are_the_clouds_the_network_sees(reflector_sequence, tmp_
         np.testing.assert_allclose(nca["snr"], f.nca["snr"])
         saa = seq.read_accumulated(f.frame_number, "ele")
         np.testing.assert_array_equal(saa.xyz, f.saa.xyz)
+
+
+def test_saa_points_are_every_voxel_above_the_threshold_unless_local_max(reflector_sequence):
+    stop = int(reflector_sequence.frame_numbers("1843_azi")[2]) + 1
+    clouds = {lm: list(DreamPCD(_config(without=("rdm",), saa_local_max=lm))
+                       .run(reflector_sequence, stop=stop))[-1].saa for lm in (False, True)}
+    assert PipelineConfig().saa_local_max is False
+    every, peaks = clouds[False], clouds[True]
+    assert 0 < len(peaks) < len(every)
+    # the local maxima are a subset of the thresholded voxels, all above the threshold
+    assert np.all(cKDTree(every.xyz).query(peaks.xyz)[0] < 1e-6)
+    assert every["intensity"].min() >= PipelineConfig().saa_threshold - 1e-6

@@ -49,6 +49,9 @@ class PipelineConfig(BaseModel):
                                      "(None: a quarter wavelength).")
     saa_threshold: float = Field(0.35, ge=0, le=1, description="SAA voxels kept above this "
                                  "fraction of the image maximum.")
+    saa_local_max: bool = Field(False, description="Keep only SAA voxels that are the maximum "
+                                "of their 3x3x3 neighbourhood (off: every voxel above "
+                                "saa_threshold, as in the paper).")
     saa_oversample: int = Field(4, ge=2, description="Range-profile zero-padding factor.")
     device: str = Field("cpu", description="Torch device of back-projection and the network.")
     # RDM

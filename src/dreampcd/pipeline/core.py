@@ -112,7 +112,7 @@ class DreamPCD:
         return SyntheticApertureStage(
             sequence.radar_config(cfg.vertical_sensor), trajectory, grid,
             max_range_m=cfg.saa_max_range_m, threshold=cfg.saa_threshold, step_m=cfg.saa_step_m,
-            oversample=cfg.saa_oversample, device=cfg.device)
+            oversample=cfg.saa_oversample, device=cfg.device, local_max=cfg.saa_local_max)
 
     def _fusion(self):
         cfg = self.config

@@ -28,11 +28,14 @@ class SyntheticApertureStage:
 
     config: the (vertical) radar. trajectory: its ``world_T_sensor``. grid: world voxel grid.
     threshold: fraction of the image maximum above which voxels become points.
+    local_max: keep only voxels that are the maximum of their 3x3x3 neighbourhood (off by
+    default: the paper thresholds the voxels, and on a 0.1-0.2 m grid the local-maximum rule
+    keeps a handful of isolated peaks of each surface instead of the surface).
     """
 
     def __init__(self, config: RadarConfig, trajectory: Trajectory, grid: VoxelGrid,
                  max_range_m: float = 4.0, threshold: float = 0.35, step_m: float | None = None,
-                 oversample: int = 4, device: str = "cpu") -> None:
+                 oversample: int = 4, device: str = "cpu", local_max: bool = False) -> None:
         self.config = config
         self.grid = grid
         self.oversample = int(oversample)
@@ -40,7 +43,8 @@ class SyntheticApertureStage:
         self.resampler = DistanceResampler(config, trajectory, step_m=step_m)
         self.projector = BackProjector(grid, self.axis, FieldOfView(max_range_m=max_range_m),
                                        device=device)
-        self.threshold = ThresholdOptions(method="relative", threshold=threshold, local_max=True)
+        self.threshold = ThresholdOptions(method="relative", threshold=threshold,
+                                          local_max=local_max)
         self.frames = 0
         self._pending: list = []
 
