@@ -143,3 +143,23 @@ def test_batched_tiles_equal_one_tile_at_a_time(tmp_path, scene):
     one = predict_tiles(d.model, d.normalizer, f, 256, seed=3, batch_tiles=1)
     batched = predict_tiles(d.model, d.normalizer, f, 256, seed=3, batch_tiles=16)
     np.testing.assert_allclose(one, batched, rtol=1e-5, atol=1e-6)
+
+
+def test_shrink_draws_small_clouds_without_repeated_points():
+    from dreampcd.rdm.features import Normalizer
+    from dreampcd.rdm.train import _batch
+
+    rng = np.random.default_rng(0)
+    feats = [rng.normal(size=(n, 6)).astype(np.float32) for n in (40, 70, 500)]
+    labels = [np.ones(len(f), np.float32) for f in feats]
+    norm = Normalizer(np.zeros(6, np.float32), np.ones(6, np.float32))
+    shrink = tiny_config(batch_size=3, small_clouds="shrink")
+    for _ in range(5):
+        x, _, valid = _batch(feats, labels, shrink, norm, rng, augment=False)
+        assert x.shape[1] <= 256 and bool(valid.all())
+        for sample in x.numpy():  # every point of a sample is a distinct point of its cloud
+            assert len(np.unique(sample, axis=0)) == len(sample)
+    x, _, valid = _batch(feats[:1], labels[:1], tiny_config(batch_size=2), norm, rng, False)
+    assert x.shape[1] == 256 and int(valid.sum()) == 2 * 40  # "repeat" pads to n_points
+    with pytest.raises(ValueError, match="small_clouds"):
+        tiny_config(small_clouds="pad")

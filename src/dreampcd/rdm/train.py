@@ -53,6 +53,16 @@ class TrainConfig:
     seed: int = 0
     threads: int | None = None
     augmentation: Augmentation = field(default_factory=Augmentation)
+    # clouds smaller than n_points: "repeat" pads each sample with repeated points (masked out
+    # of the loss, but still inside every k-nearest-neighbour search, so a point's neighbourhood
+    # is mostly copies of itself); "shrink" draws every sample of the step without repeats, at
+    # the size of the step's smallest cloud (at most n_points), as inference sees small clouds
+    small_clouds: str = "repeat"
+
+    def __post_init__(self) -> None:
+        if self.small_clouds not in ("repeat", "shrink"):
+            raise ValueError(f"small_clouds must be 'repeat' or 'shrink', got "
+                             f"{self.small_clouds!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -74,9 +84,15 @@ def _batch(feats: list[np.ndarray], labels: list[np.ndarray], config: TrainConfi
            normalizer: Normalizer, rng: np.random.Generator, augment: bool
            ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     xs, ys, vs = [], [], []
-    for _ in range(config.batch_size):
-        i = int(rng.integers(len(feats)))
-        x, y, v = draw_sample(feats[i], labels[i], config.n_points, rng)
+    if config.small_clouds == "shrink":
+        chosen = [int(rng.integers(len(feats))) for _ in range(config.batch_size)]
+        size = min(config.n_points, *(len(feats[i]) for i in chosen))
+        draws = ((i, size) for i in chosen)
+    else:  # the original draw order (one cloud, then its sample), so old recipes reproduce
+        draws = ((int(rng.integers(len(feats))), config.n_points)
+                 for _ in range(config.batch_size))
+    for i, size in draws:
+        x, y, v = draw_sample(feats[i], labels[i], size, rng)
         if augment:
             x = config.augmentation(x, rng)
         xs.append(normalizer(centre_xy(x)))
