@@ -7,12 +7,15 @@ from dreampcd.rdm.model import EdgeConv, RDMConfig, RDMNet
 
 
 def test_edgeconv_matches_concatenated_edge_features():
-    """The decomposed layer equals W [f_j - f_i, f_i] (the DGCNN edge convolution)."""
+    """The decomposed layer equals W [f_j - f_i, f_i] (the DGCNN edge convolution); in eval
+    mode it takes the neighbour maximum before batch norm, so scales of both signs matter."""
     torch.manual_seed(0)
     layer = EdgeConv(4, 6).eval()
     with torch.no_grad():
         layer.norm.running_mean.normal_()
         layer.norm.running_var.uniform_(0.5, 2.0)
+        layer.norm.weight.copy_(torch.tensor([1.5, -0.7, 0.3, -2.0, 1.0, -0.1]))
+        layer.norm.bias.normal_()
     f = torch.randn(2, 30, 4)
     idx = knn_indices(f, 5)
     got = layer(f, idx)

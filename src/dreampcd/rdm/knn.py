@@ -70,5 +70,8 @@ def gather_neighbours(features: torch.Tensor, indices: torch.Tensor) -> torch.Te
     tensor (B, N, k, C).
     """
     b, n, k = indices.shape
-    flat = indices.reshape(b, n * k, 1).expand(-1, -1, features.shape[-1])
-    return torch.gather(features, 1, flat).reshape(b, n, k, features.shape[-1])
+    m, c = features.shape[1], features.shape[-1]
+    # whole rows of the flattened (B * M, C) features: one index per neighbour, not per value
+    offsets = torch.arange(b, device=indices.device).view(b, 1, 1) * m
+    rows = (indices + offsets).reshape(-1)
+    return features.reshape(b * m, c).index_select(0, rows).reshape(b, n, k, c)

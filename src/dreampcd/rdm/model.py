@@ -87,6 +87,17 @@ class EdgeConv(nn.Module):
     def forward(self, features: torch.Tensor, indices: torch.Tensor) -> torch.Tensor:
         a = self.neighbour(features)  # W_a f
         c = self.centre(features * self.centre_mask) - a  # W_b (m * f) - W_a f
+        norm = self.norm
+        if not self.training and norm.running_var is not None:
+            # Inference: batch norm is then a per-channel affine map s x + t and LeakyReLU is
+            # increasing, so the maximum over neighbours of act(s (a_j + c) + t) is
+            # act(s (ext_j a_j + c) + t) with ext = max where s >= 0 and min where s < 0:
+            # the (B, N, k, C) edge tensor needs only the gather and the maximum.
+            scale = norm.weight / torch.sqrt(norm.running_var + norm.eps)
+            shift = norm.bias - norm.running_mean * scale
+            sign = torch.where(scale >= 0, 1.0, -1.0).to(a.dtype)
+            extreme = gather_neighbours(a * sign, indices).amax(dim=2)  # max of sign * a_j
+            return self.act(scale.abs() * extreme + scale * c + shift)
         edges = gather_neighbours(a, indices) + c.unsqueeze(2)  # (B, N, k, C_out)
         shape = edges.shape
         edges = self.act(self.norm(edges.reshape(-1, shape[-1])).reshape(shape))
