@@ -25,8 +25,10 @@ Usage (the table of docs/rdm.md)::
         [--networks saa,nca] [--ship] [--table table.md]
 
 Besides protocol 1 (thresholds of the learned methods from the validation region) it prints a
-second protocol (thresholds from the whole training part of the last frame) and the
-threshold-free average precision on the test region.
+second protocol (thresholds from the whole training part of the last frame), the
+threshold-free average precision on the test region, and a rank protocol: every method keeps the
+top fraction q of a cloud's points by its own score, q tuned on the same data as its protocol-1
+threshold (a rule that does not depend on how the scores are calibrated in a region).
 """
 
 from __future__ import annotations
@@ -135,8 +137,10 @@ def main(argv: list[str] | None = None) -> int:
         den = Denoiser.load(path, device="cpu")
         p = den.predict(test.nca, test.saa)
         p_part = den.predict(train_part[-1].nca, train_part[-1].saa)
+        p_val = den.predict(val.nca, val.saa)
         results[name] = {**binary_metrics(p >= 0.5, truth), "train_s": seconds,
-                         **secondary(p, p_part, train_part[-1].labels > 0.5, truth)}
+                         **secondary(p, p_part, train_part[-1].labels > 0.5, truth),
+                         **rank_protocol(p_val, val.labels > 0.5, p, truth)}
         if fc.use_saa and args.ship:
             ship(path, DEFAULT_OUT, train_part[-1])
             print(f"wrote {DEFAULT_OUT}")
@@ -155,6 +159,16 @@ def main(argv: list[str] | None = None) -> int:
                          f"{results[n]['part_recall']:.3f} | {results[n]['part_f1']:.3f} | "
                          f"{results[n]['part_iou']:.3f} | {results[n]['part_miou']:.3f} | "
                          f"{results[n]['average_precision']:.3f} |\n" for n in extra)
+    ranked = [n for n, m in results.items() if "rank_f1" in m]
+    if ranked:
+        table += ("\nRank protocol (keep the top fraction q of each cloud's points by the "
+                  "method's score; q tuned like the protocol-1 threshold):\n\n"
+                  "| method | q | precision | recall | F1 | IoU | mIoU |\n"
+                  "|---|---|---|---|---|---|---|\n")
+        table += "".join(f"| {n} | {results[n]['rank_fraction']:.3f} | "
+                         f"{results[n]['rank_precision']:.3f} | {results[n]['rank_recall']:.3f} | "
+                         f"{results[n]['rank_f1']:.3f} | {results[n]['rank_iou']:.3f} | "
+                         f"{results[n]['rank_miou']:.3f} |\n" for n in ranked)
     print(table)
     print(json.dumps(results, indent=1))
     if args.table:
@@ -177,19 +191,42 @@ def secondary(p_test: np.ndarray, p_part: np.ndarray, truth_part: np.ndarray,
     return out
 
 
+def keep_top(scores: np.ndarray, fraction: float) -> np.ndarray:
+    """bool: the ``ceil(fraction * n)`` highest-scoring points (ties in index order)."""
+    n_keep = int(np.ceil(fraction * len(scores)))
+    keep = np.zeros(len(scores), bool)
+    keep[np.argsort(-np.asarray(scores, np.float64), kind="stable")[:n_keep]] = True
+    return keep
+
+
+def rank_protocol(scores_tune: np.ndarray, truth_tune: np.ndarray, scores_test: np.ndarray,
+                  truth_test: np.ndarray) -> dict[str, float]:
+    """Rank protocol: keep the F1-best fraction of the tuning cloud's points, ranked by score,
+    and the same fraction of the test cloud's."""
+    thr, _ = best_f1_threshold(scores_tune, truth_tune)
+    fraction = float(np.mean(np.asarray(scores_tune) >= thr))
+    m = binary_metrics(keep_top(scores_test, fraction), truth_test)
+    return {"rank_fraction": fraction,
+            **{f"rank_{k}": m[k] for k in ("precision", "recall", "f1", "iou", "miou")}}
+
+
 def baselines(fit, val, train_part, test) -> dict[str, dict]:
     """The non-network methods, each tuned on the training part only."""
     truth = test.labels > 0.5
     results: dict[str, dict] = {}
     results["keep everything"] = binary_metrics(np.ones(len(test.nca), bool), truth)
 
-    snr_thr, _ = best_f1_threshold(train_part[-1].nca["snr"], train_part[-1].labels > 0.5)
-    results[f"SNR threshold (snr >= {snr_thr:.1f})"] = binary_metrics(
-        test.nca["snr"] >= snr_thr, truth)
+    part, truth_part = train_part[-1], train_part[-1].labels > 0.5
+    snr_thr, _ = best_f1_threshold(part.nca["snr"], truth_part)
+    results[f"SNR threshold (snr >= {snr_thr:.1f})"] = {
+        **binary_metrics(test.nca["snr"] >= snr_thr, truth),
+        **rank_protocol(part.nca["snr"], truth_part, test.nca["snr"], truth)}
 
-    k, ratio = tune_sor(train_part[-1])
-    results[f"statistical outlier removal (k={k}, ratio={ratio:g})"] = binary_metrics(
-        sor_keep(test.nca.xyz, k, ratio), truth)
+    k, ratio = tune_sor(part)
+    results[f"statistical outlier removal (k={k}, ratio={ratio:g})"] = {
+        **binary_metrics(sor_keep(test.nca.xyz, k, ratio), truth),
+        **rank_protocol(-sor_scores(part.nca.xyz, k), truth_part, -sor_scores(test.nca.xyz, k),
+                        truth)}
 
     feature_config = FeatureConfig()
     try:
@@ -204,13 +241,13 @@ def baselines(fit, val, train_part, test) -> dict[str, dict]:
                                              class_weight="balanced", random_state=0,
                                              early_stopping=False)
         gbt.fit(x_fit, y_fit)
-        thr, _ = best_f1_threshold(gbt.predict_proba(gbt_features(val, feature_config))[:, 1],
-                                   val.labels > 0.5)
+        p_val = gbt.predict_proba(gbt_features(val, feature_config))[:, 1]
+        thr, _ = best_f1_threshold(p_val, val.labels > 0.5)
         p = gbt.predict_proba(gbt_features(test, feature_config))[:, 1]
-        p_part = gbt.predict_proba(gbt_features(train_part[-1], feature_config))[:, 1]
+        p_part = gbt.predict_proba(gbt_features(part, feature_config))[:, 1]
         results["gradient-boosted trees, same per-point features"] = {
-            **binary_metrics(p >= thr, truth),
-            **secondary(p, p_part, train_part[-1].labels > 0.5, truth)}
+            **binary_metrics(p >= thr, truth), **secondary(p, p_part, truth_part, truth),
+            **rank_protocol(p_val, val.labels > 0.5, p, truth)}
     return results
 
 
