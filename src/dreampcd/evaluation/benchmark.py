@@ -96,15 +96,16 @@ class BenchmarkSettings:
     def default(cls, quick: bool = False, weights: str | os.PathLike | None = None,
                 seed: int = 0) -> BenchmarkSettings:
         """The benchmark's settings; ``quick``: 3 scored frames + the last, EMD on 1024
-        points, shorter training, SAA on 0.2 m voxels within 3 m of the vertical radar's path
-        (full: 0.1 m within 4 m; the SAA back-projection is the slowest stage on a CPU)."""
+        points, shorter training, SAA within 3 m of the vertical radar's path (full: 4 m). The
+        SAA voxel is 0.1 m in both, the grid the shipped RDM weights were trained on (the
+        network's SAA evidence depends on it)."""
         from dreampcd.pipeline import PipelineConfig
 
         protocol = Protocol(n_frames=3 if quick else 4, emd_points=1024 if quick else 2048,
                             seed=seed)
         training = TrainingSettings.quick(seed) if quick else TrainingSettings(seed)
-        pipeline = PipelineConfig(saa_voxel_m=0.2 if quick else 0.1,
-                                  saa_max_range_m=3.0 if quick else 4.0, seed=seed,
+        pipeline = PipelineConfig(saa_voxel_m=0.1, saa_max_range_m=3.0 if quick else 4.0,
+                                  seed=seed,
                                   weights=Path(weights) if weights else None)
         return cls(protocol, training, pipeline)
 
