@@ -9,12 +9,14 @@ rooms):
   figures of ``docs/rdm.md`` are honest; ``scripts/evaluate_rdm.py`` uses the same split),
   calibrated on that part.
 - ``rdm_simulated.pt`` (``--simulated``; used by the demo and the benchmark on simulated data):
-  trained on the same real part plus simulated sequences (``SIM_SEQUENCES``: scene, seed; 4 s
-  each), each simulated, run through the pipeline without RDM
-  (`dreampcd.pipeline.write_network_inputs`, the pipeline's default SAA settings) so that the
-  network trains on exactly the clouds it sees in `DreamPCD`, and labelled from its LiDAR
-  (`label_sequence`); validated and calibrated on the last simulated sequence. The seeds differ
-  from those of the demo (7) and of the benchmark sets.
+  trained on the same real part plus simulated sequences (``SIM_SEQUENCES``: 16 rooms and
+  corridors, scene, seed; 4 s each), each simulated, run through the pipeline without RDM
+  (`dreampcd.pipeline.write_network_inputs`, the pipeline's default settings; the inputs are
+  remade when those defaults change) so that the network trains on exactly the clouds it sees
+  in `DreamPCD`, and labelled from its LiDAR (`label_sequence`); validated and calibrated on the
+  last simulated sequence. Simulated clouds hold a few hundred points, so training samples are
+  drawn without repeated points (``small_clouds="shrink"``). The seeds differ from those of the
+  demo (7) and of the benchmark sets.
 
 Split (world frame of the sample, metres): test x >= SPLIT_X + GAP/2; training part
 x < SPLIT_X - GAP/2, divided into the fit region y < VAL_Y - GAP/2 (all 61 accumulated frames)
@@ -48,17 +50,23 @@ SPLIT_X = 6.0
 VAL_Y = 6.5
 GAP = 0.5
 SEED = 0
-SIM_SEQUENCES = (("room", 111), ("corridor", 112), ("room", 113))
+# the last one validates and calibrates; the others are fitted
+SIM_SEQUENCES = (("room", 111), ("corridor", 112),
+                 *(("room" if seed % 2 == 0 else "corridor", seed) for seed in range(114, 128)),
+                 ("room", 113))
 SIM_SECONDS = 4.0
 SIM_NAME = "pipeline"
 
 
-def recipe(epochs: int = 12, steps: int = 16, threads: int = 1) -> TrainConfig:
-    """The training settings of the shipped weights (192 steps of 4 x 1024 points)."""
+def recipe(epochs: int = 12, steps: int = 16, threads: int = 1, small_clouds: str = "repeat"
+           ) -> TrainConfig:
+    """The training settings of the shipped weights (192 steps of 4 x 1024 points).
+    ``small_clouds="shrink"`` (``rdm_simulated.pt``): simulated clouds hold a few hundred points,
+    so their samples are drawn without repeated points (see `TrainConfig`)."""
     return TrainConfig(n_points=1024, batch_size=4, epochs=epochs, steps_per_epoch=steps,
                        optimizer="adamw", lr=2e-3, restart_epochs=8, restart_mult=2,
                        loss="focal", focal_alpha=0.25, focal_gamma=2.0,
-                       patience=8, seed=SEED, threads=threads)
+                       patience=8, seed=SEED, threads=threads, small_clouds=small_clouds)
 
 
 MODEL = RDMConfig()  # k = 20, EdgeConv widths (64, 64, 64), global 256, head (128, 64)
@@ -87,19 +95,21 @@ def split_sample(data: Path = DEFAULT_DATA):
 
 def simulated_clouds(work: Path, threads: int = 1) -> list[list[LabelledCloud]]:
     """The labelled network inputs of every simulated sequence (made once, then reused)."""
-    from dreampcd.pipeline import write_network_inputs
+    from dreampcd.pipeline import PipelineConfig, write_network_inputs
     from dreampcd.rdm.labels import label_sequence
     from dreampcd.sim import simulate_sequence
 
+    # the inputs are remade whenever the pipeline's defaults (which shape them) change
+    stamp = PipelineConfig().model_dump_json() + "\n"
     out = []
     for scene, seed in SIM_SEQUENCES:
         path = simulate_sequence(work / f"{scene}_{seed}", scene, seed=seed,
                                  seconds=SIM_SECONDS, workers=max(1, threads), progress=False)
         done = path / f"azi_pcd_{SIM_NAME}_accumulated" / ".labelled"
-        if not done.is_file():
+        if not done.is_file() or done.read_text() != stamp:
             write_network_inputs(path, name=SIM_NAME, progress=False)
             label_sequence(path, name=SIM_NAME, progress=False)
-            atomic_write_text(done, "labelled\n")
+            atomic_write_text(done, stamp)
         out.append(load_labelled_clouds(path, name=SIM_NAME))
     return out
 
@@ -163,7 +173,9 @@ def main(argv: list[str] | None = None) -> int:
         work = args.work / "rdm_simulated.pt"
         if args.out == DEFAULT_OUT:
             args.out = DEFAULT_OUT.with_name("rdm_simulated.pt")
-    metrics = train(fit, val_clouds, work, recipe(args.epochs, args.steps, args.threads), MODEL,
+    config = recipe(args.epochs, args.steps, args.threads,
+                    "shrink" if args.simulated else "repeat")
+    metrics = train(fit, val_clouds, work, config, MODEL,
                     FeatureConfig(use_saa=True), resume=args.resume)
     ship(work, args.out, calibration)
     size = args.out.stat().st_size / 1e6
