@@ -57,3 +57,19 @@ for dir in "$WORK"/report_quick/results/*/; do
 done
 $DREAMPCD benchmark --quick --quiet --out "$WORK/report_quick_simrdm" \
   --weights "$WORK/rdm_sim/rdm_sim_train.pt" "${SETS[@]}"
+
+# 5. the shipped weights for simulated data (rdm_simulated.pt, scripts/train_default_weights.py
+#    --simulated) with the current pipeline defaults -> $WORK/report_quick_v2 (baseline models
+#    and results copied from step 2: they do not depend on the pipeline or the RDM weights).
+V2=$WORK/report_quick_v2
+mkdir -p "$V2/results"
+cp -rn "$WORK/report_quick/models" "$V2/"
+for dir in "$WORK"/report_quick/results/*/; do
+  name=$(basename "$dir")
+  mkdir -p "$V2/results/$name"
+  for m in traditional music rpdnet millipcd radarhd; do
+    cp -n "$dir/$m.json" "$dir/$m.last.npy" "$V2/results/$name/" || true
+  done
+done
+$DREAMPCD benchmark --quick --quiet --out "$V2" \
+  --weights src/dreampcd/rdm/weights/rdm_simulated.pt "${SETS[@]}"
