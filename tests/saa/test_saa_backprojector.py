@@ -91,6 +91,10 @@ def test_bad_inputs_are_clear_errors():
     with pytest.raises(FormatError, match="tx_positions"):
         bp.push(np.zeros((2, 3, 4, axis.n_bins), np.complex64), np.zeros((2, 2, 3)),
                 np.zeros((2, 3, 4, 3)))
+    bad = np.zeros((2, 3, 3))
+    bad[1, 2, 0] = np.nan
+    with pytest.raises(FormatError, match="finite"):
+        bp.push(np.zeros((2, 3, 4, axis.n_bins), np.complex64), bad, np.zeros((2, 3, 4, 3)))
     with pytest.raises(ConfigError, match="accumulators"):
         BackProjector(VoxelGrid((0, 100, 0, 100, 0, 10), 0.01), axis)
     with pytest.raises(ConfigError, match="oversample"):

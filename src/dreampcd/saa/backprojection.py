@@ -55,9 +55,10 @@ class BackProjector:
     fov: the antenna's field of view (used when `push` gets sensor poses); its maximum range is
     capped so that every kept voxel's delay lies inside the profiles. device: ``"cpu"``,
     ``"cuda"``, ... . tile_voxels / chunk_elements: work sizes (defaults suit the device).
-    compile: run the per-chunk arithmetic as one `torch.compile`d kernel (about 2x faster on
-    CPU once compiled; the first push pays tens of seconds of compilation, cached on disk by
-    torch afterwards). The eager path is the default and the one the tests pin down.
+    compile: run the per-chunk arithmetic, FoV masks and position sum as `torch.compile`d
+    kernels (about 1.6x faster on CPU once compiled; the first push pays about 12 s of
+    compilation, 2 s once torch has cached the kernels on disk). The eager path is the default
+    (no compiler needed) and the one the tests pin down.
     """
 
     def __init__(self, grid: VoxelGrid, axis: RangeAxis, fov: FieldOfView | None = None,
