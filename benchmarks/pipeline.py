@@ -23,6 +23,7 @@ import torch
 
 from dreampcd.datasets import Sequence
 from dreampcd.pipeline import DreamPCD, PipelineConfig
+from dreampcd.pointcloud import PointCloud
 
 
 def bare_ffts(cube: np.ndarray) -> np.ndarray:
@@ -76,6 +77,8 @@ def main() -> None:
     print(f"  bare range+Doppler FFTs: median {ref:.2f} ms/frame; ratio total/FFTs "
           f"{total / ref:.1f}x")
 
+    at_the_cap(weights, args.device)
+
     # SAA: per vertical frame, amortised over one horizontal period, and image -> points
     with_saa = DreamPCD(PipelineConfig(device=args.device, saa_voxel_m=args.saa_voxel,
                                        weights=weights))
@@ -105,6 +108,47 @@ def main() -> None:
     print(f"  SAA update: median {statistics.median(per_frame):.1f} ms per vertical frame "
           f"(200 frames/s => {statistics.median(per_frame) * 200 / 1e3:.2f} s per second of "
           f"data); image -> points median {statistics.median(to_points):.1f} ms per read")
+
+
+def at_the_cap(weights, device: str, frames: int = 9, new_points: int = 250) -> None:
+    """NCA + RDM + fusion per frame once the accumulation holds `nca_max_points` points (the
+    RadarEyes clouds' 20,000): an accumulator filled with NCA-like frames (walls and noise,
+    the RDM benchmark's synthetic cloud) gets `new_points` per frame; the per-frame network
+    budget (`rdm_points_per_frame`) against scoring the whole cloud every frame."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from rdm_inference import synthetic_cloud
+
+    from dreampcd.geometry import Pose
+    from dreampcd.pipeline.core import _Timer
+
+    config = PipelineConfig(without=("saa",), device=device, weights=weights)
+    cap = config.nca_max_points
+    source, _ = synthetic_cloud(cap + frames * new_points, seed=3)
+    for budget in (config.rdm_points_per_frame, 0):
+        pipeline = DreamPCD(config.model_copy(update={"rdm_points_per_frame": budget}))
+        run_nca = pipeline._accumulator()
+        fusion = pipeline._fusion()
+        run_nca.push(PointCloud(source.xyz[:cap], {k: v[:cap] for k, v in
+                                                   source.attributes.items()}, "radar"),
+                     Pose.identity(), 0.0, 1)
+        totals, rdm = [], []
+        for i in range(frames):
+            part = slice(cap + i * new_points, cap + (i + 1) * new_points)
+            timer = _Timer()
+            with timer("nca"):
+                run_nca.push(PointCloud(source.xyz[part], {k: v[part] for k, v in
+                                                           source.attributes.items()}, "radar"),
+                             Pose.identity(), 0.1 * (i + 1), i + 2)
+                nca = run_nca.cloud()
+            pipeline._denoise(nca, None, fusion, 0.1 * (i + 1), timer, i + 2)
+            totals.append(sum(timer.ms.values()))
+            rdm.append(timer.ms.get("rdm", 0.0))
+        label = f"{budget} points per frame" if budget else "every point every frame"
+        print(f"  at the NCA cap ({len(nca)} points, {new_points} new per frame), RDM scoring "
+              f"{label}: NCA + RDM + fusion median {statistics.median(totals[1:]):.1f} ms/frame "
+              f"(RDM {statistics.median(rdm[1:]):.1f} ms)")
 
 
 if __name__ == "__main__":

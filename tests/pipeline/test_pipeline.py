@@ -130,3 +130,46 @@ def test_saa_points_are_every_voxel_above_the_threshold_unless_local_max(reflect
     # the local maxima are a subset of the thresholded voxels, all above the threshold
     assert np.all(cKDTree(every.xyz).query(peaks.xyz)[0] < 1e-6)
     assert every["intensity"].min() >= PipelineConfig().saa_threshold - 1e-6
+
+
+class CountingDenoiser(SnrDenoiser):
+    """SnrDenoiser that records how many points each call scores."""
+
+    def __init__(self):
+        self.sizes = []
+
+    def predict(self, nca, saa=None):
+        self.sizes.append(len(nca))
+        return super().predict(nca, saa)
+
+
+def test_points_per_frame_budget_scores_samples_and_fuses_per_voxel(reflector_sequence):
+    """Above the budget the network sees a random sample of at most `rdm_points_per_frame`
+    points per frame; every point gets its voxel's fused probability (NaN, not output, where
+    no point of the voxel was scored yet); a budget above the cloud size changes nothing."""
+    seq = reflector_sequence
+    big = CountingDenoiser()
+    full = list(DreamPCD(_config(without=("saa",), rdm_points_per_frame=10**6),
+                         denoiser=big).run(seq))
+    whole = list(DreamPCD(_config(without=("saa",), rdm_points_per_frame=0),
+                          denoiser=SnrDenoiser()).run(seq))
+    for a, b in zip(full, whole, strict=True):
+        np.testing.assert_array_equal(a.output["probability"], b.output["probability"])
+    budget = 5
+    small = CountingDenoiser()
+    frames = list(DreamPCD(_config(without=("saa",), rdm_points_per_frame=budget),
+                           denoiser=small).run(seq))
+    sizes = [len(f.nca) for f in frames]
+    assert max(sizes) > budget  # the budget does bind in this sequence
+    assert small.sizes == [min(n, budget) for n in sizes]
+    last = frames[-1]
+    p = last.nca["probability"]
+    scored = np.isfinite(p)
+    assert scored.any()
+    # the output is exactly the scored points at or above the threshold
+    assert len(last.output) == int((np.nan_to_num(p, nan=0.0) >= 0.5).sum())
+    # a scored point's probability is its voxel's fused state: points sharing a voxel agree
+    voxel = np.floor(last.nca.xyz / 0.2).astype(np.int64)
+    _, inverse = np.unique(voxel, axis=0, return_inverse=True)
+    for v in np.unique(inverse.reshape(-1)[scored]):
+        assert np.ptp(p[inverse.reshape(-1) == v]) == 0

@@ -59,6 +59,11 @@ class PipelineConfig(BaseModel):
     rdm_threshold: float = Field(0.5, gt=0, lt=1, description="Clean-probability threshold.")
     fusion: bool = Field(True, description="Kalman-style temporal fusion of probabilities.")
     fusion_voxel_m: float = Field(0.2, gt=0, description="Voxel of the temporal fusion, m.")
+    rdm_points_per_frame: int = Field(2048, ge=0, description="With fusion: the network scores "
+                                      "at most this many points per frame, a fresh uniform "
+                                      "random sample of the accumulated cloud, and every point "
+                                      "gets its voxel's fused probability (a point in a voxel "
+                                      "not scored yet waits); 0: every point, every frame.")
     saa_confirm_radius_m: float = Field(0.25, ge=0, description="SAA points within this distance "
                                         "of a clean NCA point join the output (0: never).")
     # statistical outlier removal (the pipeline without RDM)

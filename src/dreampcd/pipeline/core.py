@@ -127,8 +127,8 @@ class DreamPCD:
         """Yield the reconstruction at every horizontal frame ``N < stop`` (all by default)."""
         return PipelineRun(self, sequence).frames(stop)
 
-    def _denoise(self, nca: PointCloud, saa: PointCloud | None, fusion, t: float, timer
-                 ) -> tuple[PointCloud, PointCloud]:
+    def _denoise(self, nca: PointCloud, saa: PointCloud | None, fusion, t: float, timer,
+                 number: int = 0) -> tuple[PointCloud, PointCloud]:
         cfg = self.config
         if not cfg.uses("rdm"):
             with timer("outlier_removal"):
@@ -141,13 +141,25 @@ class DreamPCD:
                                                         cfg.outlier_std_ratio)
                     parts.append(_saa_part(saa.select(saa_keep)))
             return PointCloud.concatenate(parts), nca
-        with timer("rdm"):
-            probability = self.denoiser.predict(nca, saa)
-        if fusion is not None:
+        budget = cfg.rdm_points_per_frame
+        if fusion is not None and budget and len(nca) > budget:
+            # real time at the NCA cap: a uniform random sample per frame (the same tile
+            # statistics as scoring the whole cloud), fused per voxel over frames
+            chosen = np.random.default_rng([cfg.seed, number]).choice(len(nca), budget,
+                                                                        replace=False)
+            with timer("rdm"):
+                sampled = self.denoiser.predict(nca.select(chosen), saa)
             with timer("fusion"):
-                probability = fusion.update(nca, probability, t)
+                fusion.update(nca.xyz[chosen], sampled, t)
+                probability = fusion.query(nca.xyz)  # NaN in voxels not scored yet
+        else:
+            with timer("rdm"):
+                probability = self.denoiser.predict(nca, saa)
+            if fusion is not None:
+                with timer("fusion"):
+                    probability = fusion.update(nca, probability, t)
         nca = nca.with_attributes(probability=probability)
-        clean = nca.select(probability >= cfg.rdm_threshold)
+        clean = nca.select(np.nan_to_num(probability, nan=0.0) >= cfg.rdm_threshold)
         parts = [clean.with_attributes(source=SOURCE_NCA)]
         if saa is not None and len(saa) and len(clean) and cfg.saa_confirm_radius_m > 0:
             with timer("saa_confirm"):
@@ -203,7 +215,7 @@ class PipelineRun:
                     self.saa.flush()
                 with timer("saa_points"):
                     saa_cloud = self.saa.cloud()
-            output, nca = self.pipeline._denoise(nca, saa_cloud, self.fusion, t, timer)
+            output, nca = self.pipeline._denoise(nca, saa_cloud, self.fusion, t, timer, number)
             self.last_frame = number
             yield PipelineFrame(number, t, output, nca, saa_cloud, timer.ms)
 
