@@ -8,7 +8,9 @@
 # 3. RDM weights trained on the two simulated TRAINING sequences only (NCA input, no SAA input;
 #    validation on their last frames) -> $WORK/rdm_sim/rdm_sim_train.pt;
 # 4. `dreampcd benchmark --quick --weights` those -> $WORK/report_quick_simrdm (the baseline
-#    models and results do not depend on the RDM weights and are copied from step 2).
+#    models and results do not depend on the RDM weights and are copied from step 2);
+# 5. the quick benchmark with rdm_simulated.pt and the current pipeline -> $WORK/report_quick_v2;
+# 6. the full benchmark with rdm_simulated.pt -> $FULL/report (FULL default $WORK/../bench_full).
 # Every step resumes: rerunning skips finished sequences, models and per-(method, sequence)
 # results.
 set -euo pipefail
@@ -73,3 +75,10 @@ for dir in "$WORK"/report_quick/results/*/; do
 done
 $DREAMPCD benchmark --quick --quiet --out "$V2" \
   --weights src/dreampcd/rdm/weights/rdm_simulated.pt "${SETS[@]}"
+
+# 6. the full benchmark (8 s sequences: 6 training, 9 test; 4 evenly spaced frames + the last
+#    scored) with rdm_simulated.pt -> $WORK/../bench_full/report (about 40 min on an idle
+#    2-core CPU, simulation included).
+FULL=${FULL:-$WORK/../bench_full}
+$DREAMPCD benchmark --simulate "$FULL/sequences" --out "$FULL/report" --quiet \
+  --weights src/dreampcd/rdm/weights/rdm_simulated.pt
