@@ -128,7 +128,7 @@ class DreamPCD:
         return PipelineRun(self, sequence).frames(stop)
 
     def _denoise(self, nca: PointCloud, saa: PointCloud | None, fusion, t: float, timer,
-                 number: int = 0) -> tuple[PointCloud, PointCloud]:
+                 number: int) -> tuple[PointCloud, PointCloud]:
         cfg = self.config
         if not cfg.uses("rdm"):
             with timer("outlier_removal"):
