@@ -390,8 +390,9 @@ def saa(
     device: Annotated[str, typer.Option(
         "--device", help="Torch device of the back-projection: cpu or cuda.")] = "cpu",
     compile_kernel: Annotated[bool, typer.Option(
-        "--compile", help="Fuse the back-projection kernel with torch.compile (faster after a "
-                          "one-off compilation of tens of seconds).")] = False,
+        "--compile", help="Fuse the back-projection kernel with torch.compile (about 1.6x "
+                          "faster on CPU after a one-off compilation of ~12 s, 2 s cached).")
+    ] = False,
     threads: Annotated[int | None, typer.Option(
         "--threads", help="Torch CPU threads (default: torch's choice; use 1 on a machine "
                           "shared with other jobs).")] = None,
