@@ -159,14 +159,9 @@ class DreamPCD:
                 with timer("fusion"):
                     probability = fusion.update(nca, probability, t)
         nca = nca.with_attributes(probability=probability)
-        clean = nca.select(np.nan_to_num(probability, nan=0.0) >= cfg.rdm_threshold)
-        parts = [clean.with_attributes(source=SOURCE_NCA)]
-        if saa is not None and len(saa) and len(clean) and cfg.saa_confirm_radius_m > 0:
-            with timer("saa_confirm"):
-                dist, _ = cKDTree(clean.xyz).query(saa.xyz, k=1,
-                                                   distance_upper_bound=cfg.saa_confirm_radius_m)
-                parts.append(_saa_part(saa.select(np.isfinite(dist))))
-        return PointCloud.concatenate(parts), nca
+        with timer("output"):
+            output = confirmed_output(nca, saa, cfg.rdm_threshold, cfg.saa_confirm_radius_m)
+        return output, nca
 
 
 class PipelineRun:
@@ -237,6 +232,19 @@ class PipelineRun:
             self.fusion.load_state_dict(state["fusion"])
         self.last_frame = int(state["last_frame"])
         self.last_vertical = int(state["last_vertical"])
+
+
+def confirmed_output(nca: PointCloud, saa: PointCloud | None, threshold: float,
+                     confirm_radius_m: float) -> PointCloud:
+    """The pipeline's output rule: the NCA points whose ``probability`` (NaN = not scored
+    yet) reaches ``threshold`` (``source`` 0), plus the SAA points within
+    ``confirm_radius_m`` of one of them (``source`` 1; 0 m: no SAA points)."""
+    clean = nca.select(np.nan_to_num(nca["probability"], nan=0.0) >= threshold)
+    parts = [clean.with_attributes(source=SOURCE_NCA)]
+    if saa is not None and len(saa) and len(clean) and confirm_radius_m > 0:
+        dist, _ = cKDTree(clean.xyz).query(saa.xyz, k=1, distance_upper_bound=confirm_radius_m)
+        parts.append(_saa_part(saa.select(np.isfinite(dist))))
+    return PointCloud.concatenate(parts)
 
 
 def _saa_part(saa: PointCloud) -> PointCloud:
