@@ -145,35 +145,36 @@ def main(argv: list[str] | None = None) -> int:
             ship(path, DEFAULT_OUT, train_part[-1])
             print(f"wrote {DEFAULT_OUT}")
 
-    header = "| method | precision | recall | F1 | IoU | mIoU |\n|---|---|---|---|---|---|\n"
-    rows = "".join(f"| {n} | {m['precision']:.3f} | {m['recall']:.3f} | {m['f1']:.3f} | "
-                   f"{m['iou']:.3f} | {m['miou']:.3f} |\n" for n, m in results.items())
-    table = header + rows
-    extra = [n for n, m in results.items() if "part_f1" in m]
-    if extra:
-        table += ("\nSecond protocol (threshold tuned on the whole training part) and "
-                  "threshold-free average precision on the test region:\n\n"
-                  "| method | precision | recall | F1 | IoU | mIoU | AP |\n"
-                  "|---|---|---|---|---|---|---|\n")
-        table += "".join(f"| {n} | {results[n]['part_precision']:.3f} | "
-                         f"{results[n]['part_recall']:.3f} | {results[n]['part_f1']:.3f} | "
-                         f"{results[n]['part_iou']:.3f} | {results[n]['part_miou']:.3f} | "
-                         f"{results[n]['average_precision']:.3f} |\n" for n in extra)
-    ranked = [n for n, m in results.items() if "rank_f1" in m]
-    if ranked:
-        table += ("\nRank protocol (keep the top fraction q of each cloud's points by the "
-                  "method's score; q tuned like the protocol-1 threshold):\n\n"
-                  "| method | q | precision | recall | F1 | IoU | mIoU |\n"
-                  "|---|---|---|---|---|---|---|\n")
-        table += "".join(f"| {n} | {results[n]['rank_fraction']:.3f} | "
-                         f"{results[n]['rank_precision']:.3f} | {results[n]['rank_recall']:.3f} | "
-                         f"{results[n]['rank_f1']:.3f} | {results[n]['rank_iou']:.3f} | "
-                         f"{results[n]['rank_miou']:.3f} |\n" for n in ranked)
+    metrics = ("precision", "recall", "f1", "iou", "miou")
+    table = markdown_table(results, "", metrics)
+    table += markdown_table(results, "part_", metrics, ("average_precision",),
+                            "\nSecond protocol (threshold tuned on the whole training part) and "
+                            "threshold-free average precision on the test region:\n\n")
+    table += markdown_table(results, "rank_", ("fraction",) + metrics, (),
+                            "\nRank protocol (keep the top fraction q of each cloud's points by "
+                            "the method's score; q tuned like the protocol-1 threshold):\n\n")
     print(table)
     print(json.dumps(results, indent=1))
     if args.table:
         args.table.write_text(table)
     return 0
+
+
+def markdown_table(results: dict[str, dict], prefix: str, columns: tuple[str, ...],
+                   extra: tuple[str, ...] = (), title: str = "") -> str:
+    """A Markdown table of the methods that have ``prefix + columns[-1]``: one column per
+    ``prefix + c`` (and per ``extra`` key), values to 3 decimals; "" when no method has them."""
+    names = [n for n, m in results.items() if prefix + columns[-1] in m]
+    if not names:
+        return ""
+    keys = [prefix + c for c in columns] + list(extra)
+    names_of = {"fraction": "q", "f1": "F1", "iou": "IoU", "miou": "mIoU",
+                "average_precision": "AP"}
+    heads = [names_of.get(c, c) for c in list(columns) + list(extra)]
+    lines = ["| method | " + " | ".join(heads) + " |", "|---" * (len(keys) + 1) + "|"]
+    lines += ["| " + " | ".join([n] + [f"{results[n][k]:.3f}" for k in keys]) + " |"
+              for n in names]
+    return title + "\n".join(lines) + "\n"
 
 
 def secondary(p_test: np.ndarray, p_part: np.ndarray, truth_part: np.ndarray,
