@@ -2,9 +2,10 @@
 
 Meant for TRAINING sequences (choosing settings on test sequences would leak). For every
 sequence the full pipeline runs once; at the benchmark's scored frames the accumulated cloud with
-its fused probabilities is kept, and the output is rebuilt for every threshold with two SAA
-rules: the pipeline's (`confirmed_output`: SAA points within `saa_confirm_radius_m` of a clean
-NCA point) and the w/o-RDM row's (every SAA point that survives statistical outlier removal).
+its fused probabilities is kept, and the output is rebuilt for every threshold with both SAA
+rules of `PipelineConfig.saa_points` (`pipeline.core.output_cloud`): "confirmed" (SAA points
+within `saa_confirm_radius_m` of a clean NCA point) and "outliers" (every SAA point that survives
+statistical outlier removal, the default since 2026-12-13).
 Then the w/o-RDM ablation runs once per DSP azimuth limit. Every output is scored with
 `dreampcd.evaluation.protocol.score` against the benchmark's LiDAR reference (full settings).
 
@@ -28,9 +29,8 @@ import torch
 from dreampcd.datasets import Sequence
 from dreampcd.evaluation.benchmark import BenchmarkSettings
 from dreampcd.evaluation.protocol import LidarReference, evaluation_frames, score
-from dreampcd.pipeline import DreamPCD, statistical_outlier_mask
-from dreampcd.pipeline.core import confirmed_output
-from dreampcd.pointcloud import PointCloud
+from dreampcd.pipeline import DreamPCD
+from dreampcd.pipeline.core import output_cloud
 
 
 def scored_frames(config, sequence, settings):
@@ -41,17 +41,6 @@ def scored_frames(config, sequence, settings):
     for frame in DreamPCD(config).run(sequence):
         if frame.frame_number in wanted:
             yield frame, reference.at(frame.time_s)
-
-
-def outlier_rule(nca: PointCloud, saa: PointCloud | None, threshold: float, config) -> PointCloud:
-    """Clean NCA points plus the SAA points that survive statistical outlier removal."""
-    clean = nca.select(np.nan_to_num(nca["probability"], nan=0.0) >= threshold)
-    parts = [clean.xyz]
-    if saa is not None and len(saa):
-        keep = statistical_outlier_mask(saa.xyz, config.outlier_neighbours,
-                                        config.outlier_std_ratio)
-        parts.append(saa.xyz[keep])
-    return PointCloud(np.concatenate(parts).astype(np.float32), {}, "world")
 
 
 def mean_row(rows: list[tuple[float, float]]) -> str:
@@ -79,9 +68,8 @@ def main() -> None:
     for seq in sequences:
         for frame, reference in scored_frames(config, seq, settings):
             for t in thresholds:
-                for rows, out in ((confirm, confirmed_output(frame.nca, frame.saa, t,
-                                                             config.saa_confirm_radius_m)),
-                                  (outliers, outlier_rule(frame.nca, frame.saa, t, config))):
+                for rows, rule in ((confirm, "confirmed"), (outliers, "outliers")):
+                    out = output_cloud(frame.nca, frame.saa, t, rule, config)
                     row = score(out, reference, settings.protocol)
                     rows[t].append((row["cd"], row["fscore@0.2"]))
     print("| threshold | CD, SAA confirmed (m²) | F@0.2 | CD, SAA outlier-removed (m²) | F@0.2 |")

@@ -63,17 +63,31 @@ def test_causal_and_resumable(reflector_sequence):
         np.testing.assert_array_equal(a.output["probability"], b.output["probability"])
 
 
-def test_output_is_the_confirmed_points_of_the_fused_probabilities(reflector_sequence):
-    cfg = _config(fusion=False, rdm_threshold=0.5, saa_confirm_radius_m=0.25)
-    frame = list(DreamPCD(cfg, denoiser=SnrDenoiser()).run(reflector_sequence))[-1]
-    p = frame.nca["snr"] / (frame.nca["snr"] + 100.0)
-    np.testing.assert_allclose(frame.nca["probability"], p, rtol=1e-6)
-    nca_out = frame.output.select(frame.output["source"] == 0)
-    assert len(nca_out) == int((p >= 0.5).sum())
-    saa_out = frame.output.select(frame.output["source"] == 1)
-    clean = frame.nca.xyz[p >= 0.5]
-    expected = sum(np.linalg.norm(clean - s, axis=1).min() <= 0.25 for s in frame.saa.xyz)
-    assert len(saa_out) == expected
+def test_output_is_the_clean_nca_points_and_the_chosen_saa_points(reflector_sequence):
+    """NCA points at or above the threshold, plus the SAA points that survive outlier removal
+    (default) or, with saa_points='confirmed', those within the radius of a clean NCA point
+    (brute force)."""
+    outputs = {}
+    for rule in ("outliers", "confirmed"):
+        cfg = _config(fusion=False, rdm_threshold=0.5, saa_points=rule,
+                      saa_confirm_radius_m=0.25)
+        frame = list(DreamPCD(cfg, denoiser=SnrDenoiser()).run(reflector_sequence))[-1]
+        p = frame.nca["snr"] / (frame.nca["snr"] + 100.0)
+        np.testing.assert_allclose(frame.nca["probability"], p, rtol=1e-6)
+        nca_out = frame.output.select(frame.output["source"] == 0)
+        assert len(nca_out) == int((p >= 0.5).sum())
+        saa_out = frame.output.select(frame.output["source"] == 1)
+        if rule == "outliers":
+            keep = statistical_outlier_mask(frame.saa.xyz, cfg.outlier_neighbours,
+                                            cfg.outlier_std_ratio)
+            np.testing.assert_array_equal(saa_out.xyz, frame.saa.xyz[keep])
+        else:
+            clean = frame.nca.xyz[p >= 0.5]
+            expected = sum(np.linalg.norm(clean - s, axis=1).min() <= 0.25
+                           for s in frame.saa.xyz)
+            assert len(saa_out) == expected
+        outputs[rule] = len(saa_out)
+    assert outputs["outliers"] != outputs["confirmed"]  # the two rules differ on this scene
 
 
 def test_ablations(reflector_sequence):

@@ -64,8 +64,14 @@ class PipelineConfig(BaseModel):
                                       "random sample of the accumulated cloud, and every point "
                                       "gets its voxel's fused probability (a point in a voxel "
                                       "not scored yet waits); 0: every point, every frame.")
-    saa_confirm_radius_m: float = Field(0.25, ge=0, description="SAA points within this distance "
-                                        "of a clean NCA point join the output (0: never).")
+    saa_points: Literal["outliers", "confirmed"] = Field(
+        "outliers", description="How SAA points join the output with RDM (the network scores "
+        "NCA points only): 'outliers', every SAA point that survives statistical outlier "
+        "removal (the rule of the pipeline without RDM, so that ablation changes only the NCA "
+        "denoiser); 'confirmed', only SAA points within saa_confirm_radius_m of a clean NCA "
+        "point.")
+    saa_confirm_radius_m: float = Field(0.25, ge=0, description="Radius of saa_points "
+                                        "'confirmed', m (0: no SAA points).")
     # statistical outlier removal (the pipeline without RDM)
     outlier_neighbours: int = Field(16, ge=1, description="k of statistical outlier removal.")
     outlier_std_ratio: float = Field(1.0, gt=0, description="Std ratio of outlier removal.")

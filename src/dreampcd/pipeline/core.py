@@ -10,9 +10,9 @@ For every frame ``t`` of the horizontal radar, in time order:
 3. the RDM network gives every accumulated NCA point a clean probability, using the SAA cloud as
    neighbourhood evidence; the temporal fusion filters each world voxel's probability over frames;
 4. the output is the NCA points whose fused probability reaches the threshold, plus the SAA points
-   within ``saa_confirm_radius_m`` of such a point (they add the vertical radar's elevation
-   detail where the scene is confirmed real). Without RDM, statistical outlier removal of the NCA
-   and SAA clouds replaces steps 3 and 4.
+   that survive statistical outlier removal (``saa_points="confirmed"``: only those within
+   ``saa_confirm_radius_m`` of a clean NCA point). Without RDM, statistical outlier removal of
+   the NCA cloud replaces steps 3 and 4 for the NCA points; the SAA points are treated alike.
 
 Only data up to ``t`` is used (poses come from the sequence's trajectory, read at the frame times).
 """
@@ -135,12 +135,8 @@ class DreamPCD:
                 keep = statistical_outlier_mask(nca.xyz, cfg.outlier_neighbours,
                                                 cfg.outlier_std_ratio)
                 nca = nca.with_attributes(probability=np.where(keep, 1.0, 0.0))
-                parts = [nca.select(keep).with_attributes(source=SOURCE_NCA)]
-                if saa is not None and len(saa):
-                    saa_keep = statistical_outlier_mask(saa.xyz, cfg.outlier_neighbours,
-                                                        cfg.outlier_std_ratio)
-                    parts.append(_saa_part(saa.select(saa_keep)))
-            return PointCloud.concatenate(parts), nca
+                output = output_cloud(nca, saa, 0.5, "outliers", cfg)
+            return output, nca
         budget = cfg.rdm_points_per_frame
         if fusion is not None and budget and len(nca) > budget:
             # real time at the NCA cap: a uniform random sample per frame (the same tile
@@ -160,7 +156,7 @@ class DreamPCD:
                     probability = fusion.update(nca, probability, t)
         nca = nca.with_attributes(probability=probability)
         with timer("output"):
-            output = confirmed_output(nca, saa, cfg.rdm_threshold, cfg.saa_confirm_radius_m)
+            output = output_cloud(nca, saa, cfg.rdm_threshold, cfg.saa_points, cfg)
         return output, nca
 
 
@@ -234,16 +230,24 @@ class PipelineRun:
         self.last_vertical = int(state["last_vertical"])
 
 
-def confirmed_output(nca: PointCloud, saa: PointCloud | None, threshold: float,
-                     confirm_radius_m: float) -> PointCloud:
+def output_cloud(nca: PointCloud, saa: PointCloud | None, threshold: float, saa_points: str,
+                 config: PipelineConfig) -> PointCloud:
     """The pipeline's output rule: the NCA points whose ``probability`` (NaN = not scored
-    yet) reaches ``threshold`` (``source`` 0), plus the SAA points within
-    ``confirm_radius_m`` of one of them (``source`` 1; 0 m: no SAA points)."""
+    yet) reaches ``threshold`` (``source`` 0), plus SAA points (``source`` 1) chosen by
+    ``saa_points`` (see `PipelineConfig.saa_points`): ``"outliers"``, those that survive
+    statistical outlier removal (``config.outlier_*``); ``"confirmed"``, those within
+    ``config.saa_confirm_radius_m`` of a kept NCA point."""
     clean = nca.select(np.nan_to_num(nca["probability"], nan=0.0) >= threshold)
     parts = [clean.with_attributes(source=SOURCE_NCA)]
-    if saa is not None and len(saa) and len(clean) and confirm_radius_m > 0:
-        dist, _ = cKDTree(clean.xyz).query(saa.xyz, k=1, distance_upper_bound=confirm_radius_m)
-        parts.append(_saa_part(saa.select(np.isfinite(dist))))
+    if saa is not None and len(saa):
+        if saa_points == "outliers":
+            keep = statistical_outlier_mask(saa.xyz, config.outlier_neighbours,
+                                            config.outlier_std_ratio)
+            parts.append(_saa_part(saa.select(keep)))
+        elif len(clean) and config.saa_confirm_radius_m > 0:
+            dist, _ = cKDTree(clean.xyz).query(saa.xyz, k=1,
+                                               distance_upper_bound=config.saa_confirm_radius_m)
+            parts.append(_saa_part(saa.select(np.isfinite(dist))))
     return PointCloud.concatenate(parts)
 
 
