@@ -17,12 +17,12 @@ against the single-frame point clouds alone on the same cubes.
 from __future__ import annotations
 
 import argparse
-import statistics
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from _timing import median_time
 from scipy.spatial.transform import Rotation
 
 from dreampcd.geometry import Pose
@@ -70,15 +70,6 @@ def run_reference_all(frames):
         worlds.append(cloud.transform(pose, "world").with_attributes(time=t, frame=f))
         out = PointCloud.concatenate(worlds)
     return out
-
-
-def median_time(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), result
 
 
 def synthetic_sequence(path: Path, n_frames: int, seed: int = 0) -> None:

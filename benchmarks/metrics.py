@@ -21,10 +21,10 @@ RadarHD-style in bird's-eye view only (IoU, 2D Chamfer on a 0.1 m grid).
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import numpy as np
+from _timing import median_time
 
 from dreampcd.metrics import BEVGrid, chamfer_terms, compare_bev, earth_movers_distance, evaluate
 
@@ -59,15 +59,6 @@ def brute_force_chamfer(out: np.ndarray, ref: np.ndarray, chunk: int = 2048) -> 
     return float(min_ab.mean() + min_ba.mean())
 
 
-def timed(fn, repeats: int):
-    times, value = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        value = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), value
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output", type=int, default=20000, help="output cloud points")
@@ -91,23 +82,23 @@ def run_metrics(args) -> None:
     out, ref = room_clouds(args.output, args.reference)
     print(f"clouds: output {len(out)} points, reference {len(ref)} points")
 
-    t_kd, cd = timed(lambda: chamfer_terms(out, ref).value, args.repeats)
-    t_bf, cd_bf = timed(lambda: brute_force_chamfer(out, ref), 1)  # slow: once
+    t_kd, cd = median_time(lambda: chamfer_terms(out, ref).value, args.repeats)
+    t_bf, cd_bf = median_time(lambda: brute_force_chamfer(out, ref), 1)  # slow: once
     print(f"Chamfer  cKDTree {t_kd * 1e3:8.1f} ms   brute force {t_bf * 1e3:8.1f} ms   "
           f"speed-up x{t_bf / t_kd:.1f}   |CD - CD_bf| / CD = {abs(cd - cd_bf) / cd_bf:.1e}")
 
     for n in (512, 1024, 2048):
-        t_ex, ex = timed(lambda n=n: earth_movers_distance(out, ref, n).value, args.repeats)
+        t_ex, ex = median_time(lambda n=n: earth_movers_distance(out, ref, n).value, args.repeats)
         line = f"EMD N={n:5d}  exact {t_ex * 1e3:8.1f} ms ({ex:.4f} m^2)"
         if n <= args.sinkhorn_max:
-            t_sk, sk = timed(lambda n=n: earth_movers_distance(out, ref, n, method="sinkhorn"),
-                             1)  # slow on CPU: once
+            t_sk, sk = median_time(  # slow on CPU: once
+                lambda n=n: earth_movers_distance(out, ref, n, method="sinkhorn"), 1)
             line += (f"   sinkhorn(reg 0.05 m^2) {t_sk * 1e3:8.1f} ms ({sk.value:.4f} m^2, "
                      f"converged {sk.converged})   time ratio sinkhorn/exact {t_sk / t_ex:.1f}"
                      f"   value {(sk.value - ex) / ex * 100:+.1f} %")
         print(line, flush=True)
 
-    t_ev, ev = timed(lambda: evaluate(out, ref), args.repeats)
+    t_ev, ev = median_time(lambda: evaluate(out, ref), args.repeats)
     print(f"evaluate (CD + EMD 2048 + F@0.1/0.2/0.3) {t_ev * 1e3:.1f} ms: CD {ev.chamfer:.4f} "
           f"m^2, EMD {ev.emd:.4f} m^2, F@0.2 {ev.fscore[0.2]:.3f}")
 

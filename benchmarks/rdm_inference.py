@@ -13,13 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import subprocess
 import sys
-import time
 
 import numpy as np
 import torch
+from _timing import median_time
 
 from dreampcd.pointcloud import PointCloud
 
@@ -34,16 +33,6 @@ def synthetic_cloud(n: int, seed: int = 0) -> tuple[PointCloud, PointCloud]:
     saa = PointCloud(xyz[:m] + rng.normal(0, 0.05, (m, 3)),
                      {"intensity": rng.uniform(0.4, 1.0, m)}, "world")
     return PointCloud(xyz, attrs, "world"), saa
-
-
-def median_time(fn, repeats: int) -> float:
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
 
 
 def brute_force_knn(x: torch.Tensor, k: int) -> torch.Tensor:
@@ -94,9 +83,9 @@ def main(argv: list[str] | None = None) -> int:
     denoiser = Denoiser.load(args.weights, device="cpu")
     nca, saa = synthetic_cloud(4096)
     k = denoiser.model.config.k
-    t_predict = median_time(lambda: denoiser.predict(nca, saa), args.repeats)
+    t_predict, _ = median_time(lambda: denoiser.predict(nca, saa), args.repeats, warmup=True)
     x = torch.from_numpy(nca.xyz.copy())
-    t_knn = median_time(lambda: brute_force_knn(x, k), args.repeats)
+    t_knn, _ = median_time(lambda: brute_force_knn(x, k), args.repeats, warmup=True)
     print(f"weights: {denoiser.info['path']}  tile_points: {denoiser.tile_points}  k: {k}  "
           f"threads: {args.threads}")
     print(f"Denoiser.predict, 4096 points (NCA + SAA, features included): "

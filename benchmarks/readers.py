@@ -9,27 +9,16 @@ complex64 in file order (no reordering). Run: ``.venv/bin/python benchmarks/read
 
 from __future__ import annotations
 
-import statistics
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
+from _timing import median_time
 
 from dreampcd.radar import RadarConfig
 from dreampcd.radar.readers import open_capture, write_coloradar_frame, write_radareyes_frame
 
 REPEATS = 30
-
-
-def median_ms(fn, repeats: int = REPEATS) -> float:
-    fn()  # warm-up (page cache, memory maps)
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(times)
 
 
 def main() -> None:
@@ -72,8 +61,8 @@ def main() -> None:
               f"median of {REPEATS}")
         print(f"{'format':24s} {'reader ms':>10s} {'plain ms':>10s} {'ratio':>7s}")
         for name, reader, reference in rows:
-            t_reader = median_ms(reader)
-            t_plain = median_ms(reference)
+            t_reader = 1e3 * median_time(reader, REPEATS, warmup=True)[0]
+            t_plain = 1e3 * median_time(reference, REPEATS, warmup=True)[0]
             print(f"{name:24s} {t_reader:10.2f} {t_plain:10.2f} {t_reader / t_plain:7.2f}")
 
 

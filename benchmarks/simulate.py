@@ -23,23 +23,13 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _timing import median_time
 
 from dreampcd.geometry import Pose
 from dreampcd.geometry.rig import EXTRINSICS
 from dreampcd.sim import LidarSimulator, RadarSimulator, make_scene, simulate_sequence
 from dreampcd.sim.echo import synthesize, synthesize_reference
 from dreampcd.sim.sequence import SimulationOptions, _Context
-
-
-def _median_time(fn, repeats: int, cpu: bool = False) -> float:
-    """Median wall time (or CPU time of this process with ``cpu``) of ``fn()``, seconds."""
-    clock = time.process_time if cpu else time.perf_counter
-    times = []
-    for _ in range(repeats):
-        t = clock()
-        fn()
-        times.append(clock() - t)
-    return float(np.median(times))
 
 
 def _cpu_seconds() -> float:
@@ -61,8 +51,8 @@ def bench_synthesis(sim: RadarSimulator, repeats: int) -> None:
     tx = rot.apply(sim._tx_local[tx_idx]) + pos
     rx = np.einsum("cij,rj->cri", rot.as_matrix(), sim._rx_local) + pos[:, None, :]
     args = (q_tx[pick], q_rx[pick], amp[pick], tx, rx, cfg)
-    fast = _median_time(lambda: synthesize(*args, chirps_per_block=loops * cfg.n_tx), repeats)
-    plain = _median_time(lambda: synthesize_reference(*args), repeats)
+    fast = median_time(lambda: synthesize(*args, chirps_per_block=loops * cfg.n_tx), repeats)[0]
+    plain = median_time(lambda: synthesize_reference(*args), repeats)[0]
     err = synthesize(*args, chirps_per_block=loops * cfg.n_tx) - synthesize_reference(*args)
     ref = synthesize_reference(*args)
     err_db = 10 * np.log10(np.sum(np.abs(err) ** 2) / np.sum(np.abs(ref) ** 2))
@@ -103,8 +93,8 @@ def main() -> None:
               f"frames per {args.seconds:g} s")
     lidar = LidarSimulator(scene)
     pose = Pose(context.truth.rotations[50], context.truth.positions[50]) @ EXTRINSICS["Lidar"]
-    wall = 1e3 * _median_time(lambda: lidar.scan(pose, 1), args.repeats)
-    cpu = 1e3 * _median_time(lambda: lidar.scan(pose, 1), args.repeats, cpu=True)
+    wall = 1e3 * median_time(lambda: lidar.scan(pose, 1), args.repeats)[0]
+    cpu = 1e3 * median_time(lambda: lidar.scan(pose, 1), args.repeats, cpu=True)[0]
     print(f"  LiDAR: {wall:.1f} / {cpu:.1f} ms per scan ({len(lidar.pattern.directions())} "
           f"beams)")
     if args.skip_full:
