@@ -16,14 +16,6 @@ from dreampcd.saa.reference import backproject_reference
 CONFIG = RadarConfig.preset("radareyes-vertical")
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def curved_path(n=14, seed=0, origin=(1000.0, -2000.0, 1.0)):
     """A turning, non-uniform path far from the world origin (float64 matters there)."""
     rng = np.random.default_rng(seed)

@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-import torch
 from saa_synth import echoes, straight_aperture
 
 from dreampcd.radar.config import RadarConfig
@@ -15,14 +14,6 @@ from dreampcd.saa import BackProjector, FieldOfView, VoxelGrid, range_compress
 
 CONFIG = RadarConfig.preset("radareyes-vertical")
 LAMBDA = CONFIG.wavelength_m
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def focus(targets, grid, length=0.4, step=None, offsets=None, fov=None, with_rotations=True,

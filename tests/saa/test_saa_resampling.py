@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 from saa_synth import beat_samples
 from scipy.spatial.transform import Rotation
 
@@ -27,14 +26,6 @@ CONFIG = RadarConfig.from_mapping({**BASE.model_dump(), "idle_time_s": 1.0e-3,
                                    "chirp_loops": 16, "frame_period_s": 16 * 3 * 1.037e-3})
 LAMBDA = CONFIG.wavelength_m
 TARGETS = np.array([[0.0, 1.5, 0.0], [0.1, 1.2, 0.0], [-0.2, 1.8, 0.0]])
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def trajectory(times, xs):

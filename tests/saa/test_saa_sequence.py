@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 from saa_synth import beat_samples
 from scipy.spatial.transform import Rotation
 from typer.testing import CliRunner
@@ -24,14 +23,6 @@ CONFIG = RadarConfig.preset("radareyes-vertical")
 N_FRAMES = 60
 TARGET = np.array([0.05, 1.0, 0.153])
 BOUNDS = (-0.1, 0.2, 0.88, 1.12, 0.08, 0.22)
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 @pytest.fixture(scope="module")
