@@ -106,11 +106,8 @@ def accumulate(
     from dreampcd.errors import DreamPCDError
 
     try:
-        from dreampcd.nca.sequence import (
-            accumulate_sequence,
-            load_point_cloud_options,
-            parse_window,
-        )
+        from dreampcd.dsp.command import load_options
+        from dreampcd.nca.sequence import accumulate_sequence, parse_window
 
         window_frames, window_s = parse_window(window)
         if max_points < 0:
@@ -118,7 +115,7 @@ def accumulate(
         summary = accumulate_sequence(
             sequence, out, sensor=sensor, window_frames=window_frames, window_s=window_s,
             max_points=max_points or None, voxel_size=voxel, seed=seed, name=name,
-            options=load_point_cloud_options(options), clamp_poses=clamp_poses,
+            options=load_options(options), clamp_poses=clamp_poses,
             overwrite=overwrite, progress=not quiet)
     except DreamPCDError as exc:
         _fail(exc)
@@ -199,14 +196,14 @@ def inspect(
     from dreampcd.errors import DreamPCDError
 
     try:
-        from dreampcd.nca.sequence import load_point_cloud_options
+        from dreampcd.dsp.command import load_options
         from dreampcd.viz.commands import parse_reader_options, run_inspect
 
         cfg = (_radar_config(config, preset)
                if (config is not None or preset is not None or not example) else None)
         analysis, paths = run_inspect(
             out, config=cfg, adc=adc, adc_format=adc_format, frame=frame, example=example,
-            options=load_point_cloud_options(options),
+            options=load_options(options),
             reader_options=parse_reader_options(reader_option))
     except DreamPCDError as exc:
         _fail(exc)
@@ -634,7 +631,8 @@ def process(
 
     try:
         from dreampcd.cluster import ProcessSettings, process_dataset
-        from dreampcd.nca.sequence import load_point_cloud_options, parse_window
+        from dreampcd.dsp.command import load_options
+        from dreampcd.nca.sequence import parse_window
 
         if scheduler is not None and local is not None:
             raise typer.BadParameter("give --scheduler or --local, not both")
@@ -648,7 +646,7 @@ def process(
                                      fov=FieldOfView(50.0, 20.0, 0.1, saa_max_range))
         settings = ProcessSettings(
             steps=tuple(s.strip() for s in steps.split(",") if s.strip()),
-            pcd_options=load_point_cloud_options(options).model_dump(mode="json"),
+            pcd_options=load_options(options).model_dump(mode="json"),
             chunk_frames=chunk_frames, window_frames=window_frames, window_s=window_s,
             max_points=max_points or None, voxel_size=voxel, seed=seed, name=name,
             clamp_poses=clamp_poses, label_radius=label_radius, saa_options=saa_options,

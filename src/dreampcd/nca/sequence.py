@@ -62,29 +62,6 @@ def parse_window(text: str | None) -> tuple[int | None, float | None]:
     return int(value), None
 
 
-def load_point_cloud_options(path: str | os.PathLike | None):
-    """`dreampcd.dsp.PointCloudOptions` from a YAML mapping of its fields (defaults if None)."""
-    import yaml
-    from pydantic import ValidationError
-
-    from dreampcd.dsp import PointCloudOptions
-
-    if path is None:
-        return PointCloudOptions()
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: point-cloud options file not found")
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-        return PointCloudOptions.model_validate(data)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({exc})") from exc
-    except ValidationError as exc:
-        problems = "; ".join(f"key {'.'.join(map(str, e['loc']))!r}: {e['msg']}"
-                             for e in exc.errors())
-        raise ConfigError(f"{path}: invalid point-cloud options: {problems}") from None
-
-
 @dataclass
 class AccumulateSummary:
     """What `accumulate_sequence` did."""
