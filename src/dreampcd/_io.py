@@ -49,3 +49,19 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+def read_yaml(path: str | os.PathLike, what: str):
+    """The parsed YAML document of a file (``None`` for an empty one); a `ConfigError` naming
+    the file when it is missing (``"<path>: <what> file not found"``) or not valid YAML."""
+    import yaml
+
+    from dreampcd.errors import ConfigError
+
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: {what} file not found")
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({exc})") from None

@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 from pydantic import ValidationError
 
+from dreampcd._io import read_yaml
 from dreampcd.dsp.pointcloud import PointCloudOptions, single_frame_point_cloud
 from dreampcd.errors import ConfigError, FormatError
 from dreampcd.pointcloud import PointCloud
@@ -36,14 +36,8 @@ def load_options(path: str | os.PathLike | None = None, **overrides) -> PointClo
     data: dict = {}
     source = "command-line options"
     if path is not None:
-        path = Path(path)
         source = str(path)
-        if not path.is_file():
-            raise ConfigError(f"{path}: point-cloud options file not found")
-        try:
-            loaded = yaml.safe_load(path.read_text()) or {}
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: not valid YAML ({exc})") from exc
+        loaded = read_yaml(path, "point-cloud options") or {}
         if not isinstance(loaded, dict):
             raise ConfigError(f"{path}: expected a mapping of point-cloud options, got "
                               f"{type(loaded).__name__}")

@@ -6,9 +6,9 @@ import os
 from pathlib import Path
 from typing import Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from dreampcd._io import read_yaml
 from dreampcd.dsp import PointCloudOptions
 from dreampcd.errors import ConfigError
 
@@ -92,11 +92,8 @@ class PipelineConfig(BaseModel):
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> PipelineConfig:
-        path = Path(path)
-        if not path.is_file():
-            raise ConfigError(f"{path}: pipeline configuration file not found")
+        data = read_yaml(path, "pipeline configuration") or {}
         try:
-            data = yaml.safe_load(path.read_text()) or {}
             return cls.model_validate(data)
-        except (yaml.YAMLError, ValidationError) as exc:
+        except ValidationError as exc:
             raise ConfigError(f"{path}: invalid pipeline configuration: {exc}") from None

@@ -15,12 +15,12 @@ import math
 import os
 from functools import cached_property
 from importlib import resources
-from pathlib import Path
 
 import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from dreampcd._io import read_yaml
 from dreampcd.errors import ConfigError
 
 SPEED_OF_LIGHT = 299_792_458.0
@@ -74,13 +74,7 @@ class RadarConfig(BaseModel):
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> RadarConfig:
         """Load from a YAML mapping of the field names; errors name the key and the file."""
-        path = Path(path)
-        if not path.is_file():
-            raise ConfigError(f"{path}: radar configuration file not found")
-        try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: not valid YAML ({exc})") from exc
+        data = read_yaml(path, "radar configuration")
         if not isinstance(data, dict):
             raise ConfigError(f"{path}: expected a mapping of configuration keys, got "
                               f"{type(data).__name__}")

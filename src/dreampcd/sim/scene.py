@@ -26,12 +26,11 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from functools import cached_property
-from pathlib import Path
 
 import numpy as np
 import yaml
 
-from dreampcd._io import atomic_write_text
+from dreampcd._io import atomic_write_text, read_yaml
 from dreampcd.errors import ConfigError
 from dreampcd.sim.materials import Material
 from dreampcd.sim.primitives import Primitive, primitive_from_dict
@@ -118,14 +117,7 @@ class Scene:
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> Scene:
-        path = Path(path)
-        if not path.is_file():
-            raise ConfigError(f"{path}: scene file not found")
-        try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: not valid YAML ({exc})") from None
-        return cls.from_dict(data, str(path))
+        return cls.from_dict(read_yaml(path, "scene"), str(path))
 
     # ---------------------------------------------------------------- geometry
     @cached_property
