@@ -1,21 +1,21 @@
-"""Sweep the pipeline's decision settings on sequences, scored like the benchmark.
+"""Choose the benchmark's decision settings on its TRAINING sequences only (never on test ones).
 
-Meant for TRAINING sequences (choosing settings on test sequences would leak). For every
-sequence the full pipeline runs once; at the benchmark's scored frames the accumulated cloud with
-its fused probabilities is kept, and the output is rebuilt for every threshold with both SAA
-rules of `PipelineConfig.saa_points` (`pipeline.core.output_cloud`): "confirmed" (SAA points
-within `saa_confirm_radius_m` of a clean NCA point) and "outliers" (every SAA point that survives
-statistical outlier removal, the default since 2026-12-13).
-Then the w/o-RDM ablation runs once per DSP azimuth limit. Every output is scored with
-`dreampcd.evaluation.protocol.score` against the benchmark's LiDAR reference (full settings).
+For every SAA threshold (fraction of the image maximum; `PipelineConfig.saa_threshold`) the
+pipeline runs without RDM on the six training sequences of the full benchmark
+(`dreampcd.pipeline.labelled_network_inputs`, the benchmark's pipeline settings). The first two,
+train_room_101 and train_corridor_102, are held out and scored like the benchmark (their scored
+frames, `dreampcd.evaluation.protocol.score` against the LiDAR reference); the RDM network is
+trained on the other four exactly as the benchmark trains it (`fit_rdm`: three fitted, the last
+validates). Printed per SAA threshold: the pipeline without RDM (statistical outlier removal of
+the NCA and of the SAA points), and with the network at each decision threshold, its SAA points
+chosen by the network (`saa_points="network"`, the default) or by outlier removal.
 
-    python scripts/sweep_decisions.py SEQ [SEQ ...] [--weights W] [--azimuths 80,70,60]
+    python scripts/sweep_decisions.py SEQUENCES_DIR [--saa 0.35,0.05,0.01]
+        [--thresholds 0.3,0.4,0.5,0.6] [--work DIR]
 
-The figures of issue 7's closing note (2026-12-13) came from
-
-    python scripts/sweep_decisions.py bench_full/sequences/train_room_101 \\
-        bench_full/sequences/train_corridor_102 \\
-        --weights src/dreampcd/rdm/weights/rdm_simulated.pt
+SEQUENCES_DIR holds the full benchmark's sequences (``scripts/run_benchmark.sh`` makes them).
+The figures of docs/evaluation.md ("Decision settings") come from the defaults; about 15 min
+per SAA threshold on a 2-core CPU (the trained networks are kept in ``--work``).
 """
 
 from __future__ import annotations
@@ -29,64 +29,68 @@ import torch
 from dreampcd.datasets import Sequence
 from dreampcd.evaluation.benchmark import BenchmarkSettings
 from dreampcd.evaluation.protocol import LidarReference, evaluation_frames, score
-from dreampcd.pipeline import DreamPCD
+from dreampcd.evaluation.training import fit_rdm
+from dreampcd.pipeline import labelled_network_inputs, statistical_outlier_mask
 from dreampcd.pipeline.core import output_cloud
+from dreampcd.rdm import Denoiser
 
-
-def scored_frames(config, sequence, settings):
-    """(frame, reference) at the benchmark's scored frames of one pipeline pass."""
-    reference = LidarReference.from_sequence(sequence, settings.protocol)
-    numbers = sequence.frame_numbers(config.horizontal_sensor)
-    wanted = set(evaluation_frames(numbers, settings.protocol.n_frames).tolist())
-    for frame in DreamPCD(config).run(sequence):
-        if frame.frame_number in wanted:
-            yield frame, reference.at(frame.time_s)
-
-
-def mean_row(rows: list[tuple[float, float]]) -> str:
-    cd = np.nanmean([r[0] for r in rows])
-    return f"{cd:.3f} | {np.mean([r[1] for r in rows]):.3f}"
+HELD_OUT = ("train_room_101", "train_corridor_102")
+FIT = ("train_room_103", "train_corridor_104", "train_corridor_106")
+VALIDATE = "train_room_105"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sequences", type=Path, nargs="+")
-    parser.add_argument("--weights", type=Path, default=None)
-    parser.add_argument("--thresholds", default="0.2,0.3,0.35,0.4,0.45,0.5,0.55,0.6")
-    parser.add_argument("--azimuths", default="80,70,60",
-                        help="DSP azimuth limits (deg) for the w/o RDM rows")
+    parser.add_argument("sequences", type=Path)
+    parser.add_argument("--saa", default="0.35,0.05,0.01")
+    parser.add_argument("--thresholds", default="0.3,0.4,0.5,0.6")
+    parser.add_argument("--work", type=Path, default=Path("sweep_work"))
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    settings = BenchmarkSettings.default(quick=False, weights=args.weights)
-    config = settings.pipeline.model_copy(update={"weights": args.weights})
+    settings = BenchmarkSettings.default(quick=False)
     thresholds = [float(t) for t in args.thresholds.split(",")]
-    sequences = [Sequence(path) for path in args.sequences]
-
-    confirm: dict[float, list] = {t: [] for t in thresholds}
-    outliers: dict[float, list] = {t: [] for t in thresholds}
-    for seq in sequences:
-        for frame, reference in scored_frames(config, seq, settings):
-            for t in thresholds:
-                for rows, rule in ((confirm, "confirmed"), (outliers, "outliers")):
-                    out = output_cloud(frame.nca, frame.saa, t, rule, config)
-                    row = score(out, reference, settings.protocol)
-                    rows[t].append((row["cd"], row["fscore@0.2"]))
-    print("| threshold | CD, SAA confirmed (m²) | F@0.2 | CD, SAA outlier-removed (m²) | F@0.2 |")
-    print("|---|---:|---:|---:|---:|")
-    for t in thresholds:
-        print(f"| {t:g} | {mean_row(confirm[t])} | {mean_row(outliers[t])} |")
-
-    print("\n| w/o RDM, DSP azimuth limit (deg) | CD (m²) | F@0.2 |\n|---|---:|---:|")
-    for azimuth in (float(a) for a in args.azimuths.split(",")):
-        dsp = config.point_cloud.model_copy(update={"fov_azimuth_deg": azimuth})
-        ablation = config.model_copy(update={"without": ("rdm",), "point_cloud": dsp})
-        rows = []
-        for seq in sequences:
-            for frame, reference in scored_frames(ablation, seq, settings):
-                row = score(frame.output, reference, settings.protocol)
-                rows.append((row["cd"], row["fscore@0.2"]))
-        print(f"| {azimuth:g} | {mean_row(rows)} |")
+    print("| SAA threshold | rule | CD (m²) | F@0.2 | precision | recall | points |")
+    print("|---|---|---:|---:|---:|---:|---:|")
+    for saa_threshold in (float(s) for s in args.saa.split(",")):
+        config = settings.pipeline.model_copy(update={"saa_threshold": saa_threshold})
+        clouds = {name: labelled_network_inputs(Sequence(args.sequences / name), config)
+                  for name in (*HELD_OUT, *FIT, VALIDATE)}
+        path = fit_rdm([clouds[n] for n in FIT], clouds[VALIDATE],
+                       args.work / f"rdm_saa{saa_threshold:g}.pt", settings.training,
+                       progress=False)
+        model = Denoiser.load(path, device="cpu")
+        rows: dict[str, list] = {}
+        for name in HELD_OUT:
+            seq = Sequence(args.sequences / name)
+            reference = LidarReference.from_sequence(seq, settings.protocol)
+            numbers = seq.frame_numbers(config.horizontal_sensor)
+            times = dict(zip(numbers.tolist(), seq.frame_times(config.horizontal_sensor),
+                             strict=True))
+            by_number = {int(c.name.rsplit("_", 1)[1]): c for c in clouds[name]}
+            for number in evaluation_frames(numbers, settings.protocol.n_frames).tolist():
+                cloud, ref = by_number[number], reference.at(times[number])
+                keep = statistical_outlier_mask(cloud.nca.xyz, config.outlier_neighbours,
+                                                config.outlier_std_ratio)
+                sor = cloud.nca.with_attributes(probability=keep.astype(np.float32))
+                rows.setdefault("w/o RDM (outlier removal)", []).append(
+                    score(output_cloud(sor, cloud.saa, 0.5, "outliers", config), ref,
+                          settings.protocol))
+                p_nca, p_saa = model.predict_points(cloud.nca, cloud.saa)
+                nca = cloud.nca.with_attributes(probability=p_nca)
+                saa = (cloud.saa.with_attributes(probability=p_saa) if cloud.saa is not None
+                       else None)
+                for t in thresholds:
+                    for rule in ("network", "outliers"):
+                        rows.setdefault(f"RDM {t:g}, SAA points by {rule}", []).append(
+                            score(output_cloud(nca, saa, t, rule, config), ref,
+                                  settings.protocol))
+        for label, scored in rows.items():
+            def mean(key, scored=scored):
+                return np.nanmean([np.nan if r[key] is None else r[key] for r in scored])
+            print(f"| {saa_threshold:g} | {label} | {mean('cd'):.3f} | {mean('fscore@0.2'):.3f}"
+                  f" | {mean('precision@0.2'):.2f} | {mean('recall@0.2'):.3f} "
+                  f"| {mean('n_output'):.0f} |", flush=True)
 
 
 if __name__ == "__main__":

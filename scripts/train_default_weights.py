@@ -41,7 +41,7 @@ from dreampcd._io import atomic_write_text
 from dreampcd.rdm.data import LabelledCloud, load_labelled_clouds
 from dreampcd.rdm.features import FeatureConfig
 from dreampcd.rdm.model import RDMConfig
-from dreampcd.rdm.train import TrainConfig
+from dreampcd.rdm.train import recipe
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = ROOT.parent / "shared" / "data" / "radareyes-sample"
@@ -56,17 +56,6 @@ SIM_SEQUENCES = (("room", 111), ("corridor", 112),
                  ("room", 113))
 SIM_SECONDS = 4.0
 SIM_NAME = "pipeline"
-
-
-def recipe(epochs: int = 12, steps: int = 16, threads: int = 1, small_clouds: str = "repeat"
-           ) -> TrainConfig:
-    """The training settings of the shipped weights (192 steps of 4 x 1024 points).
-    ``small_clouds="shrink"`` (``rdm_simulated.pt``): simulated clouds hold a few hundred points,
-    so their samples are drawn without repeated points (see `TrainConfig`)."""
-    return TrainConfig(n_points=1024, batch_size=4, epochs=epochs, steps_per_epoch=steps,
-                       optimizer="adamw", lr=2e-3, restart_epochs=8, restart_mult=2,
-                       loss="focal", focal_alpha=0.25, focal_gamma=2.0,
-                       patience=8, seed=SEED, threads=threads, small_clouds=small_clouds)
 
 
 MODEL = RDMConfig()  # k = 20, EdgeConv widths (64, 64, 64), global 256, head (128, 64)
@@ -174,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.out == DEFAULT_OUT:
             args.out = DEFAULT_OUT.with_name("rdm_simulated.pt")
     config = recipe(args.epochs, args.steps, args.threads,
-                    "shrink" if args.simulated else "repeat")
+                    "shrink" if args.simulated else "repeat", SEED)
     metrics = train(fit, val_clouds, work, config, MODEL,
                     FeatureConfig(use_saa=True), resume=args.resume)
     ship(work, args.out, calibration)

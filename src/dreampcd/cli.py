@@ -824,7 +824,8 @@ def benchmark(
         "--quick", help="Quick settings: 3 scored frames + the last, EMD on 1024 points, "
                         "shorter training, SAA within 3 m (4 m otherwise).")] = False,
     weights: Annotated[Path | None, typer.Option(
-        "--weights", help="RDM checkpoint for DREAM-PCD (default: the shipped weights).")
+        "--weights", help="RDM checkpoint for DREAM-PCD (default: a network trained on the "
+        "training sequences, like every learned baseline).")
     ] = None,
     group: Annotated[list[str] | None, typer.Option(
         "--group", help="SEQUENCE_NAME=GROUP: force the column group of a test sequence "

@@ -22,14 +22,8 @@ def tiny_sequences(tmp_path_factory):
     from dreampcd.sim import simulate_sequence
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "pipeline"))
-    from reflector_scene import SCENE as REFLECTORS
+    from reflector_scene import WALL_SCENE as SCENE
 
-    # the pipeline tests' three reflectors plus surfaces the LiDAR sees (a wall and a box)
-    SCENE = REFLECTORS.replace("name: three-reflectors", "name: reflectors-and-wall") + (
-        "  - {type: rectangle, center: [-3.6, 0.0, 0.8], axis_u: [0, 1, 0], axis_v: [0, 0, 1],"
-        " size: [3.0, 1.6], material: concrete, multipath: false}\n"
-        "  - {type: box, center: [-2.4, 1.2, 0.3], size: [0.5, 0.5, 0.6], yaw: 0.2,"
-        " material: wood}\n")
     root = tmp_path_factory.mktemp("evaluation_sequences")
     (root / "scene.yaml").write_text(SCENE)
     out = []

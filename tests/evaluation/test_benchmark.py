@@ -8,9 +8,15 @@ from typer.testing import CliRunner
 
 from dreampcd.cli import app
 from dreampcd.errors import ConfigError
-from dreampcd.evaluation.benchmark import BenchmarkSettings, run_benchmark, sequence_group
+from dreampcd.evaluation.benchmark import (
+    BenchmarkSettings,
+    open_sequence,
+    run_benchmark,
+    sequence_group,
+)
 from dreampcd.evaluation.tables import read_csv
 from dreampcd.evaluation.training import TrainingSettings
+from dreampcd.rdm.train import resume_path
 
 TINY_TRAINING = TrainingSettings(rpdnet_epochs=2, millipcd_epochs=3, millipcd_every=1,
                                  radarhd_epochs=2, radarhd_history=2)
@@ -120,6 +126,29 @@ def test_command_quick_like(tiny_sequences, tmp_path, monkeypatch):
     assert "DREAM-PCD w/o RDM" in text and "Traditional" in text
     result = CliRunner().invoke(app, ["benchmark", "--out", str(out)])
     assert result.exit_code != 0 and "--train" in result.output
+
+
+def test_benchmark_trains_its_rdm_network_on_the_training_sequences(tiny_sequences, tmp_path):
+    """Without weights the DREAM-PCD rows use a network trained on the training sequences
+    (the last validates), which scores SAA points too; a rerun reuses the file."""
+    from dreampcd.evaluation.training import train_rdm
+    from dreampcd.rdm import Denoiser
+
+    seqs = [open_sequence(p) for p in tiny_sequences]
+    settings = _settings([])
+    training = TrainingSettings(rdm_epochs=2, rdm_steps=2)
+    with pytest.raises(ConfigError, match="at least two training sequences"):
+        train_rdm(seqs[:1], tmp_path / "one", settings.pipeline, training, False, lambda *a: None)
+    path = train_rdm(seqs, tmp_path / "models", settings.pipeline, training, False,
+                     lambda *a: None)
+    assert path == tmp_path / "models" / "rdm.pt" and not resume_path(path).exists()
+    model = Denoiser.load(path, device="cpu")
+    assert model.classifies_saa
+    assert model.info["train_config"]["epochs"] == 2
+    stamp = path.stat().st_mtime_ns
+    assert train_rdm(seqs, tmp_path / "models", settings.pipeline, training, False,
+                     lambda *a: None) == path and path.stat().st_mtime_ns == stamp
+    assert settings.to_dict()["rdm_weights_sha256"] is None
 
 
 class _FakeSeq:

@@ -14,6 +14,9 @@ class SnrDenoiser:
     def predict(self, nca, saa=None):
         return (nca["snr"] / (nca["snr"] + 100.0)).astype(np.float32)
 
+    def predict_points(self, nca, saa=None):
+        return self.predict(nca, saa), None
+
 
 def _config(**kw):
     kw.setdefault("saa_bounds", SAA_BOUNDS)
@@ -65,10 +68,10 @@ def test_causal_and_resumable(reflector_sequence):
 
 def test_output_is_the_clean_nca_points_and_the_chosen_saa_points(reflector_sequence):
     """NCA points at or above the threshold, plus the SAA points that survive outlier removal
-    (default) or, with saa_points='confirmed', those within the radius of a clean NCA point
-    (brute force)."""
+    (saa_points='outliers', and 'network' with weights that do not score SAA points) or, with
+    saa_points='confirmed', those within the radius of a clean NCA point (brute force)."""
     outputs = {}
-    for rule in ("outliers", "confirmed"):
+    for rule in ("network", "outliers", "confirmed"):
         cfg = _config(fusion=False, rdm_threshold=0.5, saa_points=rule,
                       saa_confirm_radius_m=0.25)
         frame = list(DreamPCD(cfg, denoiser=SnrDenoiser()).run(reflector_sequence))[-1]
@@ -77,7 +80,7 @@ def test_output_is_the_clean_nca_points_and_the_chosen_saa_points(reflector_sequ
         nca_out = frame.output.select(frame.output["source"] == 0)
         assert len(nca_out) == int((p >= 0.5).sum())
         saa_out = frame.output.select(frame.output["source"] == 1)
-        if rule == "outliers":
+        if rule in ("network", "outliers"):
             keep = statistical_outlier_mask(frame.saa.xyz, cfg.outlier_neighbours,
                                             cfg.outlier_std_ratio)
             np.testing.assert_array_equal(saa_out.xyz, frame.saa.xyz[keep])
@@ -88,6 +91,27 @@ def test_output_is_the_clean_nca_points_and_the_chosen_saa_points(reflector_sequ
             assert len(saa_out) == expected
         outputs[rule] = len(saa_out)
     assert outputs["outliers"] != outputs["confirmed"]  # the two rules differ on this scene
+
+
+class SaaScoringDenoiser(SnrDenoiser):
+    """Also scores SAA points, like weights trained with classify_saa: p = intensity."""
+
+    def predict_points(self, nca, saa=None):
+        return self.predict(nca, saa), (None if saa is None else saa["intensity"].copy())
+
+
+def test_network_rule_keeps_the_saa_points_the_network_scores_clean(reflector_sequence):
+    """saa_points='network' (the default) with weights that score SAA points: the output's SAA
+    points are exactly those whose probability reaches the threshold, carrying it."""
+    assert PipelineConfig().saa_points == "network"
+    cfg = _config(fusion=False, rdm_threshold=0.6, saa_threshold=0.2)
+    frame = list(DreamPCD(cfg, denoiser=SaaScoringDenoiser()).run(reflector_sequence))[-1]
+    np.testing.assert_allclose(frame.saa["probability"], frame.saa["intensity"])
+    saa_out = frame.output.select(frame.output["source"] == 1)
+    chosen = frame.saa["intensity"] >= 0.6
+    assert 0 < chosen.sum() < len(frame.saa)
+    np.testing.assert_array_equal(saa_out.xyz, frame.saa.xyz[chosen])
+    np.testing.assert_allclose(saa_out["probability"], frame.saa["intensity"][chosen])
 
 
 def test_ablations(reflector_sequence):
@@ -132,6 +156,39 @@ def test_network_inputs_are_the_clouds_the_network_sees(reflector_sequence, tmp_
         np.testing.assert_allclose(nca["snr"], f.nca["snr"])
         saa = seq.read_accumulated(f.frame_number, "ele")
         np.testing.assert_array_equal(saa.xyz, f.saa.xyz)
+
+
+def test_labelled_network_inputs_match_the_written_and_labelled_files(wall_sequence, tmp_path):
+    import shutil
+
+    from dreampcd.datasets import Sequence
+    from dreampcd.pipeline import labelled_network_inputs, write_network_inputs
+    from dreampcd.rdm.labels import default_label_radius, label_sequence, world_lidar_points
+
+    copy = tmp_path / "seq"
+    shutil.copytree(wall_sequence.path, copy)
+    cfg = _config()
+    write_network_inputs(copy, cfg, progress=False)
+    label_sequence(copy, progress=False)
+    seq = Sequence(copy)
+    clouds = labelled_network_inputs(wall_sequence, cfg)
+    assert [c.name for c in clouds] == [f"seq/frame_{n}" for n in seq.frame_numbers("1843_azi")]
+    radius = default_label_radius(seq.radar_config("1843_azi"))
+    lidar, lidar_t = world_lidar_points(seq, radius / 4)
+    times = dict(zip(seq.frame_numbers("1843_azi").tolist(), seq.frame_times("1843_azi"),
+                     strict=True))
+    for cloud in clouds:
+        number = int(cloud.name.rsplit("_", 1)[1])
+        files = {"azi": seq.read_accumulated(number, "azi", "pipeline"),
+                 "ele": seq.read_accumulated(number, "ele")}
+        for kind, mine in (("azi", cloud.nca), ("ele", cloud.saa)):
+            np.testing.assert_array_equal(mine.xyz, files[kind].xyz)
+            np.testing.assert_array_equal(mine["label"], files[kind]["label"])
+            # brute force: a LiDAR point of a scan at or before the frame within the radius
+            d = np.linalg.norm(mine.xyz[:, None].astype(np.float64) - lidar[None], axis=2)
+            near = ((d <= radius) & (lidar_t[None] <= times[number])).any(axis=1)
+            np.testing.assert_array_equal(mine["label"], near.astype(np.float32))
+    assert clouds[-1].labels.sum() > 0 and (clouds[-1].saa["label"] > 0).any()
 
 
 def test_saa_points_are_every_voxel_above_the_threshold_unless_local_max(reflector_sequence):

@@ -84,3 +84,31 @@ def test_centring_makes_features_translation_and_rotation_aware():
     assert Normalizer.from_dict(norm.to_dict()).mean.tolist() == norm.mean.tolist()
     with pytest.raises(FormatError):
         norm(np.zeros((3, 4), np.float32))
+
+
+def test_classify_saa_appends_the_saa_points_as_rows():
+    rng = np.random.default_rng(5)
+    nca = PointCloud(rng.uniform(0, 3, (40, 3)), {"doppler": rng.normal(size=40),
+                                                  "snr": rng.uniform(5, 100, 40),
+                                                  "snr_angle": rng.uniform(0.5, 0.7, 40)}, "world")
+    saa = PointCloud(rng.uniform(0, 3, (25, 3)), {"intensity": rng.uniform(0.01, 1, 25)}, "world")
+    r = 0.4
+    joint = FeatureConfig(use_saa=True, saa_radius=r, classify_saa=True)
+    assert joint.names[-2:] == ("is_saa", "saa_intensity")
+    f = point_features(nca, saa, joint)
+    assert f.shape == (65, 11)
+    # the NCA rows are the NCA-and-SAA-evidence features, then is_saa 0 and intensity 0
+    np.testing.assert_array_equal(f[:40, :9], point_features(nca, saa, FeatureConfig(
+        use_saa=True, saa_radius=r)))
+    assert np.all(f[:40, 9:] == 0)
+    # the SAA rows: their position, no radar attributes, evidence from the SAA cloud itself
+    np.testing.assert_allclose(f[40:, :3], saa.xyz)
+    assert np.all(f[40:, 3:6] == 0) and np.all(f[40:, 9] == 1)
+    np.testing.assert_allclose(f[40:, 10], saa["intensity"])
+    d = np.linalg.norm(saa.xyz[:, None] - saa.xyz[None], axis=-1)
+    np.testing.assert_allclose(f[40:, 6], np.log1p((d <= r).sum(1)), rtol=1e-6)
+    assert np.all(f[40:, 8] == 0)  # each SAA point is its own nearest SAA point
+    # without an SAA cloud only the NCA rows remain
+    assert point_features(nca, None, joint).shape == (40, 11)
+    with pytest.raises(FormatError, match="classify_saa needs use_saa"):
+        FeatureConfig(use_saa=False, classify_saa=True)

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 import torch
 
+from dreampcd.pointcloud import PointCloud
 from dreampcd.rdm.checkpoint import CheckpointError, read_checkpoint
 from dreampcd.rdm.data import Augmentation, LabelledCloud, draw_sample, partition
 from dreampcd.rdm.features import FeatureConfig
@@ -163,3 +164,34 @@ def test_shrink_draws_small_clouds_without_repeated_points():
     assert x.shape[1] == 256 and int(valid.sum()) == 2 * 40  # "repeat" pads to n_points
     with pytest.raises(ValueError, match="small_clouds"):
         tiny_config(small_clouds="pad")
+
+
+def test_joint_model_learns_to_classify_saa_points(tmp_path, scene):
+    """With classify_saa the targets are the NCA labels then the SAA labels, and the trained
+    model scores both: here half of the SAA points are moved off the walls (label 0)."""
+    nca, saa = scene(120, 120, seed=2)
+    rng = np.random.default_rng(2)
+    bad = np.arange(len(saa)) % 2 == 1
+    xyz = saa.xyz.copy()
+    xyz[bad] = np.column_stack([rng.uniform(-2.5, 2.5, bad.sum()),
+                                rng.uniform(3.2, 8.6, bad.sum()) * 0.9 - 0.2,
+                                rng.uniform(-0.5, 1.0, bad.sum())])
+    saa = PointCloud(xyz, {"intensity": saa["intensity"], "label": (~bad).astype(np.float32)},
+                     "world")
+    cloud = LabelledCloud(nca, saa, "scene/frame_1")
+    joint = FeatureConfig(use_saa=True, classify_saa=True)
+    np.testing.assert_array_equal(cloud.targets(joint), np.r_[nca["label"], saa["label"]])
+    np.testing.assert_array_equal(cloud.targets(FeatureConfig()), nca["label"])
+    cfg = tiny_config(epochs=15, steps_per_epoch=10, loss="bce", patience=100,
+                      augmentation=Augmentation(rotation_deg=0, scale=0, jitter_m=0))
+    train([cloud], [cloud], tmp_path / "j.pt", cfg, TINY, feature_config=joint, progress=False)
+    d = Denoiser.load(tmp_path / "j.pt", device="cpu")
+    assert d.classifies_saa
+    p_nca, p_saa = d.predict_points(nca, saa)
+    assert p_nca.shape == (len(nca),) and p_saa.shape == (len(saa),)
+    np.testing.assert_array_equal(d.predict(nca, saa), p_nca)
+    assert binary_metrics(p_saa >= 0.5, ~bad)["f1"] > 0.85
+    assert binary_metrics(p_nca >= 0.5, nca["label"] > 0.5)["f1"] > 0.85
+    # a model without SAA-point classification gives no SAA probabilities
+    train([cloud], [cloud], tmp_path / "n.pt", tiny_config(), TINY, progress=False)
+    assert Denoiser.load(tmp_path / "n.pt", device="cpu").predict_points(nca, saa)[1] is None

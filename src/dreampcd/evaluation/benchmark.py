@@ -4,7 +4,7 @@ write Tables I and II (Markdown + CSV), the BEV table, error CDF and BEV figures
 Report folder layout (all files written atomically; a rerun skips what is done):
 
     settings.json                    the settings; a rerun with other settings is refused
-    models/{rpdnet,millipcd,radarhd}.pt
+    models/{rpdnet,millipcd,radarhd,rdm}.pt   (rdm.pt: without --weights)
     results/<sequence>/<method>.json per-frame metrics of one method on one sequence
     results/<sequence>/<method>.last.npy  float32 (N, 3) world cloud at the last scored frame
     table1.md/.csv, table2.md/.csv, table_bev.md/.csv, cdf_<group>.png, bev_<sequence>.png
@@ -31,6 +31,9 @@ from dreampcd.evaluation.tables import MethodResult, Table
 from dreampcd.evaluation.training import TrainingSettings, train_baselines
 
 OUTDOOR_SCENES = ("parking",)
+# SAA voxels kept above this fraction of the image maximum (chosen on the training sequences,
+# docs/evaluation.md "Decision settings")
+BENCHMARK_SAA_THRESHOLD = 0.01
 
 
 def open_sequence(path: str | os.PathLike):
@@ -96,16 +99,18 @@ class BenchmarkSettings:
     def default(cls, quick: bool = False, weights: str | os.PathLike | None = None,
                 seed: int = 0) -> BenchmarkSettings:
         """The benchmark's settings; ``quick``: 3 scored frames + the last, EMD on 1024
-        points, shorter training, SAA within 3 m of the vertical radar's path (full: 4 m). The
-        SAA voxel is 0.1 m in both, the grid the shipped RDM weights were trained on (the
-        network's SAA evidence depends on it)."""
+        points, shorter training, SAA within 3 m of the vertical radar's path (full: 4 m).
+        SAA: 0.1 m voxels and every voxel above 1 % of the image maximum (the network, or
+        outlier removal without RDM, decides which of them to keep; see docs/evaluation.md).
+        ``weights`` None: the RDM network is trained on the training sequences
+        (`train_rdm`); else those weights are used."""
         from dreampcd.pipeline import PipelineConfig
 
         protocol = Protocol(n_frames=3 if quick else 4, emd_points=1024 if quick else 2048,
                             seed=seed)
         training = TrainingSettings.quick(seed) if quick else TrainingSettings(seed)
         pipeline = PipelineConfig(saa_voxel_m=0.1, saa_max_range_m=3.0 if quick else 4.0,
-                                  seed=seed,
+                                  saa_threshold=BENCHMARK_SAA_THRESHOLD, seed=seed,
                                   weights=Path(weights) if weights else None)
         return cls(protocol, training, pipeline)
 
@@ -117,13 +122,13 @@ class BenchmarkSettings:
 
 
 def _weights_digest(weights) -> str | None:
-    """sha256 of the RDM weights file the pipeline would load (None when absent), so that
-    results made with other weights (e.g. replaced shipped weights) are never reused."""
+    """sha256 of the given RDM weights file, so that results made with other weights are never
+    reused; None when the benchmark trains its own network (``weights`` None)."""
     import hashlib
 
-    from dreampcd.rdm.inference import default_weights_path
-
-    path = Path(weights) if weights is not None else default_weights_path()
+    if weights is None:
+        return None
+    path = Path(weights)
     return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
 
 
@@ -153,11 +158,17 @@ def _check_settings(out: Path, settings: dict) -> None:
         atomic_write_text(path, json.dumps(settings, indent=1, sort_keys=True) + "\n")
 
 
-def _denoiser(settings: BenchmarkSettings):
+def _denoiser(settings: BenchmarkSettings, train_seqs: list, models: Path, progress: bool,
+              log):
+    """The RDM network of the DREAM-PCD rows: ``settings.pipeline.weights`` when given, else
+    one trained on the training sequences (`train_rdm`)."""
+    from dreampcd.evaluation.training import train_rdm
     from dreampcd.rdm import Denoiser
 
     cfg = settings.pipeline
-    return Denoiser.load(cfg.weights, device=cfg.device)
+    weights = cfg.weights or train_rdm(train_seqs, models, cfg, settings.training, progress,
+                                       log)
+    return Denoiser.load(weights, device=cfg.device)
 
 
 def run_benchmark(train: list[str | os.PathLike], test: list[str | os.PathLike],
@@ -167,7 +178,7 @@ def run_benchmark(train: list[str | os.PathLike], test: list[str | os.PathLike],
     """Train, run and score every method in ``settings.methods`` on the ``test`` sequences and
     write the report under ``out``. ``groups`` maps a test sequence's folder name to its
     column group, overriding `sequence_group`. ``denoiser``: an `dreampcd.rdm.Denoiser` to use
-    instead of loading ``settings.pipeline.weights`` (or the shipped weights)."""
+    instead of loading ``settings.pipeline.weights`` (or training one, `train_rdm`)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     settings = settings or BenchmarkSettings.default()
@@ -193,7 +204,7 @@ def run_benchmark(train: list[str | os.PathLike], test: list[str | os.PathLike],
                    if m.startswith("dreampcd") and m != "dreampcd-without-rdm"]
     if denoiser is None and rdm_methods:
         try:
-            denoiser = _denoiser(settings)
+            denoiser = _denoiser(settings, train_seqs, out / "models", progress, log)
         except DreamPCDError as exc:
             denoiser_error = str(exc)
 

@@ -1,7 +1,16 @@
-"""Training of the baselines that learn (RPDNet-, MilliPCD- and RadarHD-style) for the benchmark.
+"""Training of what learns in the benchmark: the RPDNet-, MilliPCD- and RadarHD-style baselines
+and the RDM network of the DREAM-PCD rows.
 
 Each model is fit on the training sequences with a fixed seed and saved under
 ``<models>/<kind>.pt``; an existing file is loaded instead of training again (resumable).
+
+The RDM network (`train_rdm`) learns from the same training sequences as the baselines, so every
+learned method sees the same data: the pipeline runs on each of them without RDM
+(`dreampcd.pipeline.labelled_network_inputs`, the benchmark's pipeline settings), every NCA and
+SAA point of every frame is labelled from the LiDAR, and the network is trained to classify both
+(`FeatureConfig(classify_saa=True)`, the paper's design) with the recipe of the shipped weights
+(`dreampcd.rdm.train.recipe`). The last training sequence validates (early stopping and the
+decision threshold, every tenth frame and its last); the others are fitted.
 """
 
 from __future__ import annotations
@@ -22,10 +31,12 @@ class TrainingSettings:
     millipcd_every: int = 2
     radarhd_epochs: int = 40
     radarhd_history: int = 4
+    rdm_epochs: int = 40
+    rdm_steps: int = 16
 
     @classmethod
     def quick(cls, seed: int = 0) -> TrainingSettings:
-        return cls(seed, rpdnet_epochs=12, millipcd_epochs=60, radarhd_epochs=12)
+        return cls(seed, rpdnet_epochs=12, millipcd_epochs=60, radarhd_epochs=12, rdm_epochs=12)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -79,3 +90,48 @@ def train_baselines(train_sequences: list, models_dir: str | os.PathLike,
                                     settings.radarhd_epochs, settings.seed, grid=grid,
                                     progress=progress))
     return models
+
+
+def train_rdm(train_sequences: list, models_dir: str | os.PathLike, pipeline_config,
+              settings: TrainingSettings | None = None, progress: bool = True, log=print) -> Path:
+    """Fit (or find) the benchmark's RDM network on ``train_sequences`` (see the module
+    docstring); returns the checkpoint path ``<models>/rdm.pt``."""
+    from dreampcd.errors import ConfigError
+    from dreampcd.pipeline import labelled_network_inputs
+
+    path = Path(models_dir) / "rdm.pt"
+    if path.is_file():
+        return path
+    if len(train_sequences) < 2:
+        raise ConfigError("training the RDM network needs at least two training sequences "
+                          "(the last one validates); or give --weights")
+    log("making the RDM network's labelled inputs of the training sequences")
+    clouds = [labelled_network_inputs(seq, pipeline_config, progress=progress)
+              for seq in train_sequences]
+    log("training the RDM network")
+    return fit_rdm(clouds[:-1], clouds[-1], path, settings, progress)
+
+
+def fit_rdm(fit_sequences: list[list], val_sequence: list, path: str | os.PathLike,
+            settings: TrainingSettings | None = None, progress: bool = True) -> Path:
+    """Train the benchmark's RDM network (SAA points classified too) on the labelled clouds of
+    ``fit_sequences`` (one list of `LabelledCloud` per sequence), validated on every tenth
+    frame and the last of ``val_sequence``; writes ``path`` (no resume file left)."""
+    import torch
+
+    from dreampcd.rdm.features import FeatureConfig
+    from dreampcd.rdm.model import RDMConfig
+    from dreampcd.rdm.train import recipe, resume_path, train
+
+    settings = settings or TrainingSettings()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fit = [c for clouds in fit_sequences for c in clouds]
+    val = [val_sequence[i] for i in sorted({*range(0, len(val_sequence), 10),
+                                            len(val_sequence) - 1})]
+    torch.manual_seed(settings.seed)
+    train(fit, val, path, recipe(settings.rdm_epochs, settings.rdm_steps, None, "shrink",
+                                 settings.seed),
+          RDMConfig(), FeatureConfig(use_saa=True, classify_saa=True), progress=progress)
+    resume_path(path).unlink(missing_ok=True)
+    return path

@@ -12,6 +12,7 @@ from dreampcd.pipeline.core import DreamPCD, PipelineFrame, PipelineRun
 from dreampcd.pipeline.outliers import statistical_outlier_mask
 from dreampcd.pipeline.reconstruct import (
     ReconstructSummary,
+    labelled_network_inputs,
     reconstruct_sequence,
     write_network_inputs,
 )
@@ -22,6 +23,7 @@ __all__ = [
     "PipelineFrame",
     "PipelineRun",
     "ReconstructSummary",
+    "labelled_network_inputs",
     "reconstruct_sequence",
     "statistical_outlier_mask",
     "write_network_inputs",

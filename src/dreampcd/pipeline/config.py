@@ -64,11 +64,13 @@ class PipelineConfig(BaseModel):
                                       "random sample of the accumulated cloud, and every point "
                                       "gets its voxel's fused probability (a point in a voxel "
                                       "not scored yet waits); 0: every point, every frame.")
-    saa_points: Literal["outliers", "confirmed"] = Field(
-        "outliers", description="How SAA points join the output with RDM (the network scores "
-        "NCA points only): 'outliers', every SAA point that survives statistical outlier "
-        "removal (the rule of the pipeline without RDM, so that ablation changes only the NCA "
-        "denoiser); 'confirmed', only SAA points within saa_confirm_radius_m of a clean NCA "
+    saa_points: Literal["network", "outliers", "confirmed"] = Field(
+        "network", description="How SAA points join the output with RDM: 'network', those "
+        "whose clean probability reaches rdm_threshold, as in the paper (the final cloud is "
+        "P[label=1] over NCA and SAA points; needs weights trained to score SAA points, "
+        "FeatureConfig.classify_saa; with other weights it acts as 'outliers'); 'outliers', "
+        "every SAA point that survives statistical outlier removal (the rule of the pipeline "
+        "without RDM); 'confirmed', only SAA points within saa_confirm_radius_m of a clean NCA "
         "point.")
     saa_confirm_radius_m: float = Field(0.25, ge=0, description="Radius of saa_points "
                                         "'confirmed', m (0: no SAA points).")

@@ -8,10 +8,14 @@ For every frame ``t`` of the horizontal radar, in time order:
 2. every vertical-radar frame that started at or before ``t`` is pushed into the synthetic
    aperture (`SyntheticApertureStage`), and the image so far is thresholded into the SAA cloud;
 3. the RDM network gives every accumulated NCA point a clean probability, using the SAA cloud as
-   neighbourhood evidence; the temporal fusion filters each world voxel's probability over frames;
-4. the output is the NCA points whose fused probability reaches the threshold, plus the SAA points
-   that survive statistical outlier removal (``saa_points="confirmed"``: only those within
-   ``saa_confirm_radius_m`` of a clean NCA point). Without RDM, statistical outlier removal of
+   neighbourhood evidence; weights trained to classify SAA points too
+   (`dreampcd.rdm.FeatureConfig.classify_saa`) score every SAA point in the same pass. The
+   temporal fusion filters each world voxel's NCA probability over frames;
+4. the output is the NCA points whose fused probability reaches the threshold, plus SAA points
+   chosen by ``saa_points``: by default (``"network"``) those the network scores at or above the
+   threshold, as in the paper (weights that do not score SAA points: outlier removal, as below);
+   ``"outliers"``: those that survive statistical outlier removal; ``"confirmed"``: those within
+   ``saa_confirm_radius_m`` of a clean NCA point. Without RDM, statistical outlier removal of
    the NCA cloud replaces steps 3 and 4 for the NCA points; the SAA points are treated alike.
 
 Only data up to ``t`` is used (poses come from the sequence's trajectory, read at the frame times).
@@ -43,9 +47,11 @@ class PipelineFrame:
     """What the pipeline knows at one horizontal-radar frame.
 
     output: the reconstruction (world frame): NCA points (``source`` 0, with every NCA
-    attribute and ``probability``) and confirmed SAA points (``source`` 1, ``intensity``).
+    attribute and ``probability``) and the chosen SAA points (``source`` 1, ``intensity``,
+    ``probability``: NaN unless the network scored them).
     nca: the accumulated NCA cloud with ``probability`` for every point (NaN without RDM).
-    saa: the SAA cloud so far (None without SAA). timings_ms: time spent per stage.
+    saa: the SAA cloud so far (None without SAA), with ``probability`` when the RDM weights
+    score SAA points. timings_ms: time spent per stage.
     """
 
     frame_number: int
@@ -128,7 +134,9 @@ class DreamPCD:
         return PipelineRun(self, sequence).frames(stop)
 
     def _denoise(self, nca: PointCloud, saa: PointCloud | None, fusion, t: float, timer,
-                 number: int) -> tuple[PointCloud, PointCloud]:
+                 number: int) -> tuple[PointCloud, PointCloud, PointCloud | None]:
+        """``(output, nca, saa)``: the output cloud, and the NCA (and, with weights that score
+        SAA points, the SAA) cloud with every point's ``probability``."""
         cfg = self.config
         if not cfg.uses("rdm"):
             with timer("outlier_removal"):
@@ -136,7 +144,7 @@ class DreamPCD:
                                                 cfg.outlier_std_ratio)
                 nca = nca.with_attributes(probability=np.where(keep, 1.0, 0.0))
                 output = output_cloud(nca, saa, 0.5, "outliers", cfg)
-            return output, nca
+            return output, nca, saa
         budget = cfg.rdm_points_per_frame
         if fusion is not None and budget and len(nca) > budget:
             # real time at the NCA cap: a uniform random sample per frame (the same tile
@@ -144,20 +152,22 @@ class DreamPCD:
             chosen = np.random.default_rng([cfg.seed, number]).choice(len(nca), budget,
                                                                         replace=False)
             with timer("rdm"):
-                sampled = self.denoiser.predict(nca.select(chosen), saa)
+                sampled, saa_probability = self.denoiser.predict_points(nca.select(chosen), saa)
             with timer("fusion"):
                 fusion.update(nca.xyz[chosen], sampled, t)
                 probability = fusion.query(nca.xyz)  # NaN in voxels not scored yet
         else:
             with timer("rdm"):
-                probability = self.denoiser.predict(nca, saa)
+                probability, saa_probability = self.denoiser.predict_points(nca, saa)
             if fusion is not None:
                 with timer("fusion"):
                     probability = fusion.update(nca, probability, t)
         nca = nca.with_attributes(probability=probability)
+        if saa_probability is not None:
+            saa = saa.with_attributes(probability=saa_probability)
         with timer("output"):
             output = output_cloud(nca, saa, cfg.rdm_threshold, cfg.saa_points, cfg)
-        return output, nca
+        return output, nca, saa
 
 
 class PipelineRun:
@@ -206,7 +216,8 @@ class PipelineRun:
                     self.saa.flush()
                 with timer("saa_points"):
                     saa_cloud = self.saa.cloud()
-            output, nca = self.pipeline._denoise(nca, saa_cloud, self.fusion, t, timer, number)
+            output, nca, saa_cloud = self.pipeline._denoise(nca, saa_cloud, self.fusion, t,
+                                                            timer, number)
             self.last_frame = number
             yield PipelineFrame(number, t, output, nca, saa_cloud, timer.ms)
 
@@ -234,13 +245,17 @@ def output_cloud(nca: PointCloud, saa: PointCloud | None, threshold: float, saa_
                  config: PipelineConfig) -> PointCloud:
     """The pipeline's output rule: the NCA points whose ``probability`` (NaN = not scored
     yet) reaches ``threshold`` (``source`` 0), plus SAA points (``source`` 1) chosen by
-    ``saa_points`` (see `PipelineConfig.saa_points`): ``"outliers"``, those that survive
-    statistical outlier removal (``config.outlier_*``); ``"confirmed"``, those within
+    ``saa_points`` (see `PipelineConfig.saa_points`): ``"network"``, those whose own
+    ``probability`` reaches ``threshold`` (an SAA cloud without that attribute, i.e. weights
+    that do not score SAA points, is treated as ``"outliers"``); ``"outliers"``, those that
+    survive statistical outlier removal (``config.outlier_*``); ``"confirmed"``, those within
     ``config.saa_confirm_radius_m`` of a kept NCA point."""
     clean = nca.select(np.nan_to_num(nca["probability"], nan=0.0) >= threshold)
     parts = [clean.with_attributes(source=SOURCE_NCA)]
     if saa is not None and len(saa):
-        if saa_points == "outliers":
+        if saa_points == "network" and "probability" in saa:
+            parts.append(_saa_part(saa.select(saa["probability"] >= threshold)))
+        elif saa_points in ("network", "outliers"):
             keep = statistical_outlier_mask(saa.xyz, config.outlier_neighbours,
                                             config.outlier_std_ratio)
             parts.append(_saa_part(saa.select(keep)))
@@ -252,5 +267,6 @@ def output_cloud(nca: PointCloud, saa: PointCloud | None, threshold: float, saa_
 
 
 def _saa_part(saa: PointCloud) -> PointCloud:
+    probability = saa["probability"] if "probability" in saa else np.nan
     return PointCloud(saa.xyz, {"intensity": saa["intensity"]}, "world").with_attributes(
-        source=SOURCE_SAA, probability=np.nan)
+        source=SOURCE_SAA, probability=probability)

@@ -152,3 +152,42 @@ def write_network_inputs(sequence, config: PipelineConfig | None = None, name: s
             count += 1
             bar.advance(task)
     return count
+
+
+def labelled_network_inputs(sequence, config: PipelineConfig | None = None,
+                            radius: float | None = None, progress: bool = False) -> list:
+    """What the RDM network sees at every frame, labelled from the LiDAR, in memory: one
+    `dreampcd.rdm.data.LabelledCloud` per horizontal frame (the accumulated NCA cloud with a
+    ``label`` attribute, and the SAA cloud with its own), the same clouds and labels as
+    `write_network_inputs` followed by `dreampcd.rdm.labels.label_sequence`, without writing
+    into the sequence folder. Labels are causal: a point of the frame at time t is clean when a
+    LiDAR point of a scan taken at or before t lies within ``radius`` (default
+    `dreampcd.rdm.labels.default_label_radius` of the horizontal radar)."""
+    from dreampcd.datasets import Sequence
+    from dreampcd.rdm.data import LabelledCloud
+    from dreampcd.rdm.labels import default_label_radius, earliest_lidar_times, world_lidar_points
+
+    seq = sequence if hasattr(sequence, "iter_cubes") else Sequence(sequence)
+    config = config or PipelineConfig()
+    if config.uses("rdm"):
+        config = config.model_copy(update={"without": (*config.without, "rdm")})
+    radius = (float(radius) if radius is not None
+              else default_label_radius(seq.radar_config(config.horizontal_sensor)))
+    lidar_xyz, lidar_time = world_lidar_points(seq, radius / 4)
+    if len(lidar_xyz) == 0:
+        raise FormatError(f"{seq.path}: no LiDAR points to label the network inputs with")
+
+    def labelled(cloud, t):
+        earliest = earliest_lidar_times(cloud.xyz, lidar_xyz, lidar_time, radius)
+        return cloud.with_attributes(label=(earliest <= t).astype("float32"))
+
+    out = []
+    with progress_bar(progress) as bar:
+        task = bar.add_task(f"RDM inputs {Path(seq.path).name}",
+                            total=len(seq.frame_numbers(config.horizontal_sensor)))
+        for frame in DreamPCD(config).run(seq):
+            saa = labelled(frame.saa, frame.time_s) if frame.saa is not None else None
+            out.append(LabelledCloud(labelled(frame.nca, frame.time_s), saa,
+                                     f"{Path(seq.path).name}/frame_{frame.frame_number}"))
+            bar.advance(task)
+    return out

@@ -38,8 +38,18 @@ class LabelledCloud:
         return self.nca["label"]
 
     def features(self, config: FeatureConfig) -> np.ndarray:
-        """Raw float32 features (N, F) of the NCA points (see :mod:`dreampcd.rdm.features`)."""
+        """Raw float32 features (N, F) of the NCA points, then of the SAA points when
+        ``config.classify_saa`` (see :mod:`dreampcd.rdm.features`)."""
         return point_features(self.nca, self.saa, config)
+
+    def targets(self, config: FeatureConfig) -> np.ndarray:
+        """float32 labels of the rows of `features`: the NCA labels, then (``classify_saa``)
+        the SAA cloud's ``label`` attribute."""
+        if not config.classify_saa or self.saa is None or len(self.saa) == 0:
+            return self.labels
+        if "label" not in self.saa:
+            raise FormatError(f"{self.name}: the SAA cloud has no 'label' attribute")
+        return np.concatenate([self.labels, self.saa["label"]]).astype(np.float32)
 
     def crop(self, nca_mask: np.ndarray, saa_mask: np.ndarray | None = None) -> LabelledCloud:
         """The points selected by boolean masks (the SAA cloud is kept whole when ``saa_mask`` is
@@ -180,5 +190,5 @@ def stack_features(clouds: Sequence[LabelledCloud], config: FeatureConfig
     for c in clouds:
         if len(c.nca):
             feats.append(c.features(config))
-            labels.append(c.labels.astype(np.float32))
+            labels.append(c.targets(config).astype(np.float32))
     return feats, labels

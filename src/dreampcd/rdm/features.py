@@ -11,6 +11,13 @@ SAA points within the radius)), ``saa_max_intensity`` (largest SAA intensity wit
 ``2 * saa_radius``). An empty or missing SAA cloud gives "no evidence" (0, 0, 2 r), the same
 values as an NCA point far from every SAA point.
 
+SAA-point classification (``classify_saa=True``, the paper's design: the final cloud is
+P[label=1] over NCA and SAA points): the network also scores every SAA point. The SAA points are
+appended after the NCA points as rows of the same table, with ``doppler``, ``log_snr`` and
+``snr_angle`` 0 and their SAA evidence taken from the SAA cloud itself; two more columns tell the
+rows apart: ``is_saa`` (0 for NCA points, 1 for SAA points) and ``saa_intensity`` (the SAA
+point's own intensity, 0 for NCA points). Every point then sees NCA and SAA neighbours alike.
+
 Normalisation: ``x`` and ``y`` are taken relative to the mean of the cloud (or tile) the network
 sees, so that absolute world coordinates (which mean nothing across scenes) never enter the
 network; ``z`` stays absolute (height in the world frame, which starts at the sensor rig).
@@ -30,6 +37,7 @@ from dreampcd.pointcloud import PointCloud
 
 NCA_FEATURES = ("x", "y", "z", "doppler", "log_snr", "snr_angle")
 SAA_FEATURES = ("saa_log_count", "saa_max_intensity", "saa_distance")
+SOURCE_FEATURES = ("is_saa", "saa_intensity")
 
 
 @dataclass
@@ -38,10 +46,16 @@ class FeatureConfig:
 
     use_saa: bool = True
     saa_radius: float = 0.5
+    classify_saa: bool = False
+
+    def __post_init__(self) -> None:
+        if self.classify_saa and not self.use_saa:
+            raise FormatError("FeatureConfig: classify_saa needs use_saa")
 
     @property
     def names(self) -> tuple[str, ...]:
-        return NCA_FEATURES + (SAA_FEATURES if self.use_saa else ())
+        return (NCA_FEATURES + (SAA_FEATURES if self.use_saa else ())
+                + (SOURCE_FEATURES if self.classify_saa else ()))
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -91,11 +105,23 @@ def saa_features(nca_xyz: np.ndarray, saa: PointCloud | None, radius: float) -> 
 
 
 def point_features(nca: PointCloud, saa: PointCloud | None, config: FeatureConfig) -> np.ndarray:
-    """float32 (N, len(config.names)) raw (un-normalised) features of every NCA point."""
+    """float32 (N [+ M], len(config.names)) raw (un-normalised) features of every NCA point,
+    followed by the M SAA points when ``config.classify_saa`` (see the module docstring)."""
     base = nca_features(nca)
     if not config.use_saa:
         return base
-    return np.concatenate([base, saa_features(nca.xyz, saa, config.saa_radius)], axis=1)
+    rows = np.concatenate([base, saa_features(nca.xyz, saa, config.saa_radius)], axis=1)
+    if not config.classify_saa:
+        return rows
+    rows = np.concatenate([rows, np.zeros((len(rows), 2), np.float32)], axis=1)
+    if saa is None or len(saa) == 0:
+        return rows
+    m = len(saa)
+    saa_rows = np.concatenate([
+        saa.xyz.astype(np.float32), np.zeros((m, 3), np.float32),
+        saa_features(saa.xyz, saa, config.saa_radius),
+        np.ones((m, 1), np.float32), saa["intensity"].astype(np.float32).reshape(m, 1)], axis=1)
+    return np.concatenate([rows, saa_rows])
 
 
 def centre_xy(features: np.ndarray) -> np.ndarray:

@@ -121,10 +121,27 @@ class Denoiser:
         ``saa_cloud`` (attribute ``intensity``) is used when the model was trained with SAA input
         and ignored otherwise. Large clouds are covered completely, tile by tile.
         """
+        return self.predict_points(nca_cloud, saa_cloud, seed, calibrated)[0]
+
+    @property
+    def classifies_saa(self) -> bool:
+        """Whether the model also scores SAA points (`FeatureConfig.classify_saa`)."""
+        return self.feature_config.classify_saa
+
+    def predict_points(self, nca_cloud: PointCloud, saa_cloud: PointCloud | None = None,
+                       seed: int = 0, calibrated: bool = True
+                       ) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(p_nca, p_saa)``: float32 clean probabilities of the NCA points (N,) and, when the
+        model `classifies_saa` and an SAA cloud is given, of the SAA points (M,), else None.
+        Both come from one pass over the joint cloud (see `predict`)."""
         if saa_cloud is not None and len(saa_cloud) and saa_cloud.frame != nca_cloud.frame:
             raise FormatError(f"NCA cloud is in frame {nca_cloud.frame!r}, SAA cloud in "
                                   f"{saa_cloud.frame!r}; move them into one frame first")
         features = point_features(nca_cloud, saa_cloud, self.feature_config)
-        return predict_tiles(self.model, self.normalizer, features, self.tile_points,
-                             self.passes, seed, self.device,
-                             self.logit_offset if calibrated else 0.0)
+        p = predict_tiles(self.model, self.normalizer, features, self.tile_points,
+                          self.passes, seed, self.device,
+                          self.logit_offset if calibrated else 0.0)
+        n = len(nca_cloud)
+        if self.classifies_saa and saa_cloud is not None:
+            return p[:n], p[n:]
+        return p[:n], None

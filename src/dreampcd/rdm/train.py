@@ -74,6 +74,18 @@ class TrainConfig:
         return cls(**d)
 
 
+def recipe(epochs: int = 12, steps: int = 16, threads: int | None = 1,
+           small_clouds: str = "repeat", seed: int = 0) -> TrainConfig:
+    """The training settings of the shipped weights and of the benchmark's in-domain model:
+    ``epochs`` x ``steps`` steps of 4 samples of 1024 points, AdamW lr 2e-3, SGDR (T_0 = 8
+    epochs, T_mult = 2), focal loss (0.25, 2), patience 8. ``small_clouds="shrink"`` for
+    simulated clouds of a few hundred points (see `TrainConfig`)."""
+    return TrainConfig(n_points=1024, batch_size=4, epochs=epochs, steps_per_epoch=steps,
+                       optimizer="adamw", lr=2e-3, restart_epochs=8, restart_mult=2,
+                       loss="focal", focal_alpha=0.25, focal_gamma=2.0,
+                       patience=8, seed=seed, threads=threads, small_clouds=small_clouds)
+
+
 def resume_path(out: str | os.PathLike) -> Path:
     """The resume file kept next to ``out`` (``model.pt`` -> ``model.last.pt``)."""
     out = Path(out)
