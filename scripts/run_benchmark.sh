@@ -4,18 +4,17 @@
 #   scripts/run_benchmark.sh [WORK_DIR]        (default /work/bench_full)
 #
 # 1. the full benchmark: simulate the full sets (fixed seeds, 8 s sequences, 6 training and 9
-#    test; dreampcd.evaluation.sequences), train the baselines, run every method and ablation
-#    with the shipped weights for simulated data -> $WORK/report (about 35 min on a 2-core CPU);
-# 2. the decision-setting sweep on the two first training sequences (docs/evaluation.md,
-#    "Decision settings") -> printed tables (about 7 min).
+#    test; dreampcd.evaluation.sequences), train the baselines and the RDM network on the
+#    training sequences, run every method and ablation -> $WORK/report (about 50 min on a
+#    2-core CPU);
+# 2. the decision-setting sweep on the training sequences only (docs/evaluation.md,
+#    "Decision settings") -> printed tables (about 15 min per SAA threshold).
 # Every step resumes: rerunning skips finished sequences, models and per-(method, sequence)
 # results. `dreampcd benchmark --quick --simulate DIR --out DIR2` is the 5-minute smoke version.
 set -euo pipefail
 WORK=${1:-/work/bench_full}
 DREAMPCD=${DREAMPCD:-.venv/bin/dreampcd}
-WEIGHTS=src/dreampcd/rdm/weights/rdm_simulated.pt
 
-$DREAMPCD benchmark --simulate "$WORK/sequences" --out "$WORK/report" --quiet --weights "$WEIGHTS"
+$DREAMPCD benchmark --simulate "$WORK/sequences" --out "$WORK/report" --quiet
 
-.venv/bin/python scripts/sweep_decisions.py "$WORK/sequences/train_room_101" \
-  "$WORK/sequences/train_corridor_102" --weights "$WEIGHTS"
+.venv/bin/python scripts/sweep_decisions.py "$WORK/sequences" --work "$WORK/sweep"
