@@ -514,6 +514,9 @@ def train(
         "--patience", help="Early stopping: epochs without a better validation F1.")] = 10,
     nca_only: Annotated[bool, typer.Option(
         "--nca-only", help="Do not use the SAA cloud as input.")] = False,
+    classify_saa: Annotated[bool, typer.Option(
+        "--classify-saa", help="Also classify the SAA points (their labels must be in the "
+                               "ele_coherent_accumulated files), as in the paper.")] = False,
     seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
     threads: Annotated[int | None, typer.Option("--threads", help="CPU threads.")] = None,
     resume: Annotated[bool, typer.Option(
@@ -527,7 +530,8 @@ def train(
         from dreampcd.rdm.commands import train_from_folders
 
         metrics = train_from_folders(
-            data, val or [], out, val_frames=val_frames, use_saa=not nca_only, resume=resume,
+            data, val or [], out, val_frames=val_frames, use_saa=not nca_only,
+            classify_saa=classify_saa, resume=resume,
             progress=not quiet, epochs=epochs, steps_per_epoch=steps, n_points=points,
             batch_size=batch, optimizer=optimizer, lr=lr, restart_epochs=restart, loss=loss,
             patience=patience, seed=seed, threads=threads)

@@ -117,6 +117,14 @@ def test_train_command(tmp_path, scene):
     result = runner.invoke(app, [*args, "--epochs", "2", "--resume"])
     assert result.exit_code == 0, result.output
     assert "2 epochs" in result.output
+    # --classify-saa: a model that scores the SAA points too (their labels from the ele files)
+    joint = tmp_path / "joint.pt"
+    result = runner.invoke(app, [*args[:6], str(joint), *args[7:], "--epochs", "1",
+                                 "--classify-saa"])
+    assert result.exit_code == 0, result.output
+    from dreampcd.rdm import Denoiser
+
+    assert Denoiser.load(joint, device="cpu").classifies_saa
     (tmp_path / "empty").mkdir()
     result = runner.invoke(app, ["train", "--data", str(tmp_path / "empty"), "--out", str(out)])
     assert result.exit_code == 2 and "no azi_pcd" in result.output.replace("\n", "")

@@ -65,7 +65,8 @@ def denoise_file(nca_file: str | os.PathLike, out: str | os.PathLike,
 
 def train_from_folders(data: Sequence[str | os.PathLike], val: Sequence[str | os.PathLike],
                        out: str | os.PathLike, val_frames: int = 1, use_saa: bool = True,
-                       resume: bool = False, progress: bool = True, **train_options) -> dict:
+                       classify_saa: bool = False, resume: bool = False, progress: bool = True,
+                       **train_options) -> dict:
     """Load labelled accumulated clouds from sequence folders and run :func:`train`.
 
     Training uses every accumulated frame of the ``data`` folders; validation the last
@@ -81,5 +82,6 @@ def train_from_folders(data: Sequence[str | os.PathLike], val: Sequence[str | os
     train_clouds = [c for d in data for c in load_labelled_clouds(d)]
     val_clouds = [c for d in val for c in load_labelled_clouds(d, last=val_frames)]
     config = TrainConfig(**train_options)
-    return train(train_clouds, val_clouds, out, config, feature_config=FeatureConfig(use_saa),
+    return train(train_clouds, val_clouds, out, config,
+                 feature_config=FeatureConfig(use_saa, classify_saa=classify_saa),
                  resume=resume, progress=progress)
