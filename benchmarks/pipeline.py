@@ -8,6 +8,7 @@ single-frame cloud, NCA, RDM and fusion and their sum (floor: 100 ms), the bare 
 FFTs of the same cube as the plain reference and the ratio; and, separately, the SAA cost: the
 per-vertical-frame update (range compression + resampling + back-projection of its aperture
 positions, amortised over the frames of one horizontal period) and the image -> points step.
+At the NCA cap (20,000 points) also with a network that scores 2,000 SAA points every frame.
 """
 
 from __future__ import annotations
@@ -110,11 +111,29 @@ def main() -> None:
           f"data); image -> points median {statistics.median(to_points):.1f} ms per read")
 
 
-def at_the_cap(weights, device: str, frames: int = 9, new_points: int = 250) -> None:
+def joint_denoiser(device: str):
+    """A network of the shipped architecture that also scores SAA points
+    (`FeatureConfig.classify_saa`, as the benchmark trains it), untrained: the timing does not
+    depend on the weights."""
+    from dreampcd.rdm import Denoiser
+    from dreampcd.rdm.features import FeatureConfig, Normalizer
+    from dreampcd.rdm.model import RDMConfig, RDMNet
+
+    features = FeatureConfig(use_saa=True, classify_saa=True)
+    n = len(features.names)
+    net = RDMNet(RDMConfig(in_features=n))
+    return Denoiser(net, features, Normalizer(np.zeros(n, np.float32), np.ones(n, np.float32)),
+                    tile_points=1024, device=device)
+
+
+def at_the_cap(weights, device: str, frames: int = 9, new_points: int = 250,
+               saa_points: int = 2000) -> None:
     """NCA + RDM + fusion per frame once the accumulation holds `nca_max_points` points (the
     RadarEyes clouds' 20,000): an accumulator filled with NCA-like frames (walls and noise,
     the RDM benchmark's synthetic cloud) gets `new_points` per frame; the per-frame network
-    budget (`rdm_points_per_frame`) against scoring the whole cloud every frame."""
+    budget (`rdm_points_per_frame`) against scoring the whole cloud every frame; and the budget
+    with a network that also scores `saa_points` SAA points every frame (the size of the full
+    benchmark's SAA clouds at 1 % of the image maximum)."""
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -126,8 +145,14 @@ def at_the_cap(weights, device: str, frames: int = 9, new_points: int = 250) -> 
     config = PipelineConfig(without=("saa",), device=device, weights=weights)
     cap = config.nca_max_points
     source, _ = synthetic_cloud(cap + frames * new_points, seed=3)
-    for budget in (config.rdm_points_per_frame, 0):
-        pipeline = DreamPCD(config.model_copy(update={"rdm_points_per_frame": budget}))
+    rng = np.random.default_rng(4)
+    saa_cloud = PointCloud(source.xyz[rng.choice(len(source), saa_points, replace=False)],
+                           {"intensity": rng.uniform(0.01, 1.0, saa_points)}, "world")
+    cases = [(config.rdm_points_per_frame, None), (0, None),
+             (config.rdm_points_per_frame, saa_cloud)]
+    for budget, saa in cases:
+        pipeline = DreamPCD(config.model_copy(update={"rdm_points_per_frame": budget}),
+                            denoiser=joint_denoiser(device) if saa is not None else None)
         run_nca = pipeline._accumulator()
         fusion = pipeline._fusion()
         run_nca.push(PointCloud(source.xyz[:cap], {k: v[:cap] for k, v in
@@ -142,10 +167,12 @@ def at_the_cap(weights, device: str, frames: int = 9, new_points: int = 250) -> 
                                                            source.attributes.items()}, "radar"),
                              Pose.identity(), 0.1 * (i + 1), i + 2)
                 nca = run_nca.cloud()
-            pipeline._denoise(nca, None, fusion, 0.1 * (i + 1), timer, i + 2)
+            pipeline._denoise(nca, saa, fusion, 0.1 * (i + 1), timer, i + 2)
             totals.append(sum(timer.ms.values()))
             rdm.append(timer.ms.get("rdm", 0.0))
         label = f"{budget} points per frame" if budget else "every point every frame"
+        if saa is not None:
+            label += f" + {len(saa)} SAA points (a network that scores them)"
         print(f"  at the NCA cap ({len(nca)} points, {new_points} new per frame), RDM scoring "
               f"{label}: NCA + RDM + fusion median {statistics.median(totals[1:]):.1f} ms/frame "
               f"(RDM {statistics.median(rdm[1:]):.1f} ms)")
