@@ -5,12 +5,13 @@
 #
 # 1. the full benchmark: simulate the full sets (fixed seeds, 8 s sequences, 6 training and 9
 #    test; dreampcd.evaluation.sequences), train the baselines and the RDM network on the
-#    training sequences, run every method and ablation -> $WORK/report (about 50 min on a
+#    training sequences, run every method and ablation -> $WORK/report (about 45 min on a
 #    2-core CPU);
 # 2. the decision-setting sweep on the training sequences only (docs/evaluation.md,
-#    "Decision settings") -> printed tables (about 15 min per SAA threshold).
+#    "Decision settings") -> printed tables (about 12 min per SAA threshold).
 # Every step resumes: rerunning skips finished sequences, models and per-(method, sequence)
-# results. `dreampcd benchmark --quick --simulate DIR --out DIR2` is the 5-minute smoke version.
+# results. `dreampcd benchmark --quick --simulate DIR --out DIR2` is the smoke version
+# (5 min 47 s on this 2-core machine, 2026-12-14).
 set -euo pipefail
 WORK=${1:-/work/bench_full}
 DREAMPCD=${DREAMPCD:-.venv/bin/dreampcd}
