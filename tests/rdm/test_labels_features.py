@@ -43,12 +43,19 @@ def test_earliest_lidar_times_gives_causal_labels():
     assert list(got <= 1.5) == [False, True, False]
 
 
+def _random_clouds(seed: int, n: int, m: int, min_intensity: float):
+    """An NCA-like cloud of n points and an SAA-like cloud of m points in a 3 m cube."""
+    rng = np.random.default_rng(seed)
+    nca = PointCloud(rng.uniform(0, 3, (n, 3)), {"doppler": rng.normal(size=n),
+                                                 "snr": rng.uniform(5, 100, n),
+                                                 "snr_angle": rng.uniform(0.5, 0.7, n)}, "world")
+    saa = PointCloud(rng.uniform(0, 3, (m, 3)), {"intensity": rng.uniform(min_intensity, 1, m)},
+                     "world")
+    return nca, saa
+
+
 def test_saa_features_equal_brute_force():
-    rng = np.random.default_rng(3)
-    nca = PointCloud(rng.uniform(0, 3, (80, 3)), {"doppler": rng.normal(size=80),
-                                                  "snr": rng.uniform(5, 100, 80),
-                                                  "snr_angle": rng.uniform(0.5, 0.7, 80)}, "world")
-    saa = PointCloud(rng.uniform(0, 3, (120, 3)), {"intensity": rng.uniform(0.4, 1, 120)}, "world")
+    nca, saa = _random_clouds(3, 80, 120, 0.4)
     r = 0.4
     f = point_features(nca, saa, FeatureConfig(use_saa=True, saa_radius=r))
     assert f.shape == (80, 9) and f.dtype == np.float32
@@ -87,11 +94,7 @@ def test_centring_makes_features_translation_and_rotation_aware():
 
 
 def test_classify_saa_appends_the_saa_points_as_rows():
-    rng = np.random.default_rng(5)
-    nca = PointCloud(rng.uniform(0, 3, (40, 3)), {"doppler": rng.normal(size=40),
-                                                  "snr": rng.uniform(5, 100, 40),
-                                                  "snr_angle": rng.uniform(0.5, 0.7, 40)}, "world")
-    saa = PointCloud(rng.uniform(0, 3, (25, 3)), {"intensity": rng.uniform(0.01, 1, 25)}, "world")
+    nca, saa = _random_clouds(5, 40, 25, 0.01)
     r = 0.4
     joint = FeatureConfig(use_saa=True, saa_radius=r, classify_saa=True)
     assert joint.names[-2:] == ("is_saa", "saa_intensity")

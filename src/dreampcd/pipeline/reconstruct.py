@@ -135,22 +135,15 @@ def write_network_inputs(sequence, config: PipelineConfig | None = None, name: s
     ``ele_coherent_accumulated/frame_N.bin`` (RadarEyes layouts, label 0: label them with
     `dreampcd.rdm.labels.label_sequence`). The pipeline runs without RDM (``config.without``
     gets ``rdm``); returns the number of frames written."""
-    from dreampcd.datasets import Sequence, write_accumulated
+    from dreampcd.datasets import write_accumulated
 
-    seq = sequence if hasattr(sequence, "iter_cubes") else Sequence(sequence)
-    config = config or PipelineConfig()
-    if config.uses("rdm"):
-        config = config.model_copy(update={"without": (*config.without, "rdm")})
+    seq = _reader(sequence)
     count = 0
-    with progress_bar(progress) as bar:
-        task = bar.add_task(f"RDM inputs {Path(seq.path).name}",
-                            total=len(seq.frame_numbers(config.horizontal_sensor)))
-        for frame in DreamPCD(config).run(seq):
-            write_accumulated(seq.path, frame.frame_number, frame.nca, "azi", name)
-            if frame.saa is not None:
-                write_accumulated(seq.path, frame.frame_number, frame.saa, "ele")
-            count += 1
-            bar.advance(task)
+    for frame in _frames_without_rdm(seq, config, progress):
+        write_accumulated(seq.path, frame.frame_number, frame.nca, "azi", name)
+        if frame.saa is not None:
+            write_accumulated(seq.path, frame.frame_number, frame.saa, "ele")
+        count += 1
     return count
 
 
@@ -163,14 +156,11 @@ def labelled_network_inputs(sequence, config: PipelineConfig | None = None,
     into the sequence folder. Labels are causal: a point of the frame at time t is clean when a
     LiDAR point of a scan taken at or before t lies within ``radius`` (default
     `dreampcd.rdm.labels.default_label_radius` of the horizontal radar)."""
-    from dreampcd.datasets import Sequence
     from dreampcd.rdm.data import LabelledCloud
     from dreampcd.rdm.labels import default_label_radius, earliest_lidar_times, world_lidar_points
 
-    seq = sequence if hasattr(sequence, "iter_cubes") else Sequence(sequence)
+    seq = _reader(sequence)
     config = config or PipelineConfig()
-    if config.uses("rdm"):
-        config = config.model_copy(update={"without": (*config.without, "rdm")})
     radius = (float(radius) if radius is not None
               else default_label_radius(seq.radar_config(config.horizontal_sensor)))
     lidar_xyz, lidar_time = world_lidar_points(seq, radius / 4)
@@ -181,13 +171,26 @@ def labelled_network_inputs(sequence, config: PipelineConfig | None = None,
         earliest = earliest_lidar_times(cloud.xyz, lidar_xyz, lidar_time, radius)
         return cloud.with_attributes(label=(earliest <= t).astype("float32"))
 
-    out = []
+    return [LabelledCloud(labelled(f.nca, f.time_s),
+                          labelled(f.saa, f.time_s) if f.saa is not None else None,
+                          f"{Path(seq.path).name}/frame_{f.frame_number}")
+            for f in _frames_without_rdm(seq, config, progress)]
+
+
+def _reader(sequence):
+    from dreampcd.datasets import Sequence
+
+    return sequence if hasattr(sequence, "iter_cubes") else Sequence(sequence)
+
+
+def _frames_without_rdm(seq, config: PipelineConfig | None, progress: bool):
+    """Every `PipelineFrame` of the pipeline without RDM over ``seq``, with a progress bar."""
+    config = config or PipelineConfig()
+    if config.uses("rdm"):
+        config = config.model_copy(update={"without": (*config.without, "rdm")})
     with progress_bar(progress) as bar:
         task = bar.add_task(f"RDM inputs {Path(seq.path).name}",
                             total=len(seq.frame_numbers(config.horizontal_sensor)))
         for frame in DreamPCD(config).run(seq):
-            saa = labelled(frame.saa, frame.time_s) if frame.saa is not None else None
-            out.append(LabelledCloud(labelled(frame.nca, frame.time_s), saa,
-                                     f"{Path(seq.path).name}/frame_{frame.frame_number}"))
+            yield frame
             bar.advance(task)
-    return out
