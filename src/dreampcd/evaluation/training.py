@@ -116,9 +116,8 @@ def fit_rdm(fit_sequences: list[list], val_sequence: list, path: str | os.PathLi
             settings: TrainingSettings | None = None, progress: bool = True) -> Path:
     """Train the benchmark's RDM network (SAA points classified too) on the labelled clouds of
     ``fit_sequences`` (one list of `LabelledCloud` per sequence), validated on every tenth
-    frame and the last of ``val_sequence``; writes ``path`` (no resume file left)."""
-    import torch
-
+    frame and the last of ``val_sequence``; writes ``path`` (no resume file left). `train`
+    seeds everything from ``settings.seed``."""
     from dreampcd.rdm.features import FeatureConfig
     from dreampcd.rdm.model import RDMConfig
     from dreampcd.rdm.train import recipe, resume_path, train
@@ -129,7 +128,6 @@ def fit_rdm(fit_sequences: list[list], val_sequence: list, path: str | os.PathLi
     fit = [c for clouds in fit_sequences for c in clouds]
     val = [val_sequence[i] for i in sorted({*range(0, len(val_sequence), 10),
                                             len(val_sequence) - 1})]
-    torch.manual_seed(settings.seed)
     train(fit, val, path, recipe(settings.rdm_epochs, settings.rdm_steps, None, "shrink",
                                  settings.seed),
           RDMConfig(), FeatureConfig(use_saa=True, classify_saa=True), progress=progress)
