@@ -244,3 +244,17 @@ def test_points_per_frame_budget_scores_samples_and_fuses_per_voxel(reflector_se
     _, inverse = np.unique(voxel, axis=0, return_inverse=True)
     for v in np.unique(inverse.reshape(-1)[scored]):
         assert np.ptp(p[inverse.reshape(-1) == v]) == 0
+
+
+def test_doppler_residual_of_simulated_static_reflectors(reflector_sequence):
+    """Physics end to end: the simulated radar's detections of the static reflectors have a
+    residual within one Doppler bin while their measured Doppler is several bins."""
+    frames = list(DreamPCD(PipelineConfig(without=("saa", "rdm"))).run(reflector_sequence))
+    nca = frames[-1].nca
+    last = nca.select(nca["frame"] == frames[-1].frame_number)
+    distance = np.min(np.linalg.norm(last.xyz[:, None] - TARGETS[None], axis=2), axis=1)
+    on_target = last.select(distance < 0.3)
+    assert len(on_target) >= 3
+    bin_m_s = reflector_sequence.radar_config("1843_azi").velocity_resolution_m_s
+    assert np.all(np.abs(on_target["doppler"]) >= 2 * bin_m_s)
+    assert np.all(np.abs(on_target["doppler_residual"]) <= bin_m_s)

@@ -115,3 +115,18 @@ def test_classify_saa_appends_the_saa_points_as_rows():
     assert point_features(nca, None, joint).shape == (40, 11)
     with pytest.raises(FormatError, match="classify_saa needs use_saa"):
         FeatureConfig(use_saa=False, classify_saa=True)
+
+
+def test_doppler_residual_is_one_more_nca_column():
+    bare, saa = _random_clouds(6, 30, 20, 0.01)
+    nca = bare.with_attributes(doppler_residual=np.linspace(-1, 1, 30))
+    config = FeatureConfig(use_saa=True, classify_saa=True, doppler_residual=True)
+    assert config.names[6] == "doppler_residual" and len(config.names) == 12
+    f = point_features(nca, saa, config)
+    plain = point_features(nca, saa, FeatureConfig(use_saa=True, classify_saa=True))
+    assert f.shape == (50, 12)
+    np.testing.assert_allclose(f[:30, 6], nca["doppler_residual"])
+    assert np.all(f[30:, 3:7] == 0)  # SAA rows carry no radar attributes
+    np.testing.assert_array_equal(np.delete(f, 6, axis=1), plain)
+    with pytest.raises(FormatError, match="doppler_residual"):
+        point_features(bare, saa, config)

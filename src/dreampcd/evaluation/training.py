@@ -130,6 +130,7 @@ def fit_rdm(fit_sequences: list[list], val_sequence: list, path: str | os.PathLi
                                             len(val_sequence) - 1})]
     train(fit, val, path, recipe(settings.rdm_epochs, settings.rdm_steps, None, "shrink",
                                  settings.seed),
-          RDMConfig(), FeatureConfig(use_saa=True, classify_saa=True), progress=progress)
+          RDMConfig(), FeatureConfig(use_saa=True, classify_saa=True, doppler_residual=True),
+          progress=progress)
     resume_path(path).unlink(missing_ok=True)
     return path

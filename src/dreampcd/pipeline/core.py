@@ -33,6 +33,7 @@ from scipy.spatial import cKDTree
 from dreampcd.dsp import single_frame_point_cloud
 from dreampcd.errors import ConfigError
 from dreampcd.nca import NonCoherentAccumulator
+from dreampcd.nca.doppler import with_doppler_residual
 from dreampcd.pipeline.config import PipelineConfig
 from dreampcd.pipeline.outliers import statistical_outlier_mask
 from dreampcd.pointcloud import PointCloud
@@ -202,7 +203,9 @@ class PipelineRun:
         for number, t, cube in seq.iter_cubes(cfg.horizontal_sensor, self.last_frame + 1, stop):
             timer = _Timer()
             with timer("single_frame"):
-                frame_cloud = single_frame_point_cloud(cube, self.radar, cfg.point_cloud)
+                frame_cloud = with_doppler_residual(
+                    single_frame_point_cloud(cube, self.radar, cfg.point_cloud),
+                    self.trajectory, t)
             with timer("nca"):
                 self.accumulator.push(frame_cloud, self.trajectory.at(t, clamp=True), t, number)
                 nca = self.accumulator.cloud()

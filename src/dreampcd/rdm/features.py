@@ -1,7 +1,9 @@
 """Per-point input features of the RDM network and their normalisation.
 
 NCA features (one row per NCA point): ``x, y, z`` (m), ``doppler`` (m/s), ``log_snr``
-(natural log of the linear range-Doppler SNR), ``snr_angle``.
+(natural log of the linear range-Doppler SNR), ``snr_angle``; with ``doppler_residual=True``
+also ``doppler_residual`` (m/s), the measured radial velocity minus a static target's under the
+radar's own motion (`dreampcd.nca.doppler`; 0 for SAA rows).
 
 SAA fusion (``use_saa=True``): the SAA cloud is attached to the NCA points through one spatial
 neighbourhood structure, a KD-tree over the SAA points queried at every NCA point within
@@ -38,6 +40,7 @@ from dreampcd.pointcloud import PointCloud
 NCA_FEATURES = ("x", "y", "z", "doppler", "log_snr", "snr_angle")
 SAA_FEATURES = ("saa_log_count", "saa_max_intensity", "saa_distance")
 SOURCE_FEATURES = ("is_saa", "saa_intensity")
+EGO_FEATURES = ("doppler_residual",)
 
 
 @dataclass
@@ -47,6 +50,7 @@ class FeatureConfig:
     use_saa: bool = True
     saa_radius: float = 0.5
     classify_saa: bool = False
+    doppler_residual: bool = False
 
     def __post_init__(self) -> None:
         if self.classify_saa and not self.use_saa:
@@ -54,25 +58,28 @@ class FeatureConfig:
 
     @property
     def names(self) -> tuple[str, ...]:
-        return (NCA_FEATURES + (SAA_FEATURES if self.use_saa else ())
+        return (NCA_FEATURES + (EGO_FEATURES if self.doppler_residual else ())
+                + (SAA_FEATURES if self.use_saa else ())
                 + (SOURCE_FEATURES if self.classify_saa else ()))
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
-def nca_features(nca: PointCloud) -> np.ndarray:
-    """float32 (N, 6): x, y, z, doppler, log(snr), snr_angle of an NCA cloud.
+def nca_features(nca: PointCloud, doppler_residual: bool = False) -> np.ndarray:
+    """float32 (N, 6): x, y, z, doppler, log(snr), snr_angle of an NCA cloud; (N, 7) with
+    ``doppler_residual`` appended.
 
     Raises :class:`FormatError` naming the missing attribute when the cloud lacks one.
     """
-    missing = [a for a in ("doppler", "snr", "snr_angle") if a not in nca]
+    needed = ("doppler", "snr", "snr_angle") + (EGO_FEATURES if doppler_residual else ())
+    missing = [a for a in needed if a not in nca]
     if missing:
         raise FormatError(
             f"NCA cloud lacks attribute(s) {missing}; it has {sorted(nca.attributes)}")
     snr = np.maximum(nca["snr"].astype(np.float64), 1e-6)
     cols = [nca.xyz[:, 0], nca.xyz[:, 1], nca.xyz[:, 2], nca["doppler"], np.log(snr),
-            nca["snr_angle"]]
+            nca["snr_angle"]] + ([nca["doppler_residual"]] if doppler_residual else [])
     return np.stack(cols, axis=1).astype(np.float32)
 
 
@@ -107,7 +114,7 @@ def saa_features(nca_xyz: np.ndarray, saa: PointCloud | None, radius: float) -> 
 def point_features(nca: PointCloud, saa: PointCloud | None, config: FeatureConfig) -> np.ndarray:
     """float32 (N [+ M], len(config.names)) raw (un-normalised) features of every NCA point,
     followed by the M SAA points when ``config.classify_saa`` (see the module docstring)."""
-    base = nca_features(nca)
+    base = nca_features(nca, config.doppler_residual)
     if not config.use_saa:
         return base
     rows = np.concatenate([base, saa_features(nca.xyz, saa, config.saa_radius)], axis=1)
@@ -118,7 +125,7 @@ def point_features(nca: PointCloud, saa: PointCloud | None, config: FeatureConfi
         return rows
     m = len(saa)
     saa_rows = np.concatenate([
-        saa.xyz.astype(np.float32), np.zeros((m, 3), np.float32),
+        saa.xyz.astype(np.float32), np.zeros((m, base.shape[1] - 3), np.float32),
         saa_features(saa.xyz, saa, config.saa_radius),
         np.ones((m, 1), np.float32), saa["intensity"].astype(np.float32).reshape(m, 1)], axis=1)
     return np.concatenate([rows, saa_rows])
