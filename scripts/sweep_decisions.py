@@ -43,21 +43,28 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sequences", type=Path)
     parser.add_argument("--saa", default="0.35,0.05,0.01")
-    parser.add_argument("--thresholds", default="0.3,0.4,0.5,0.6")
+    parser.add_argument("--pfa", default=None, help="CFAR false-alarm probabilities to try "
+                        "(comma list; default: the benchmark's)")
+    parser.add_argument("--thresholds", default="0.3,0.35,0.4,0.5")
     parser.add_argument("--work", type=Path, default=Path("sweep_work"))
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     settings = BenchmarkSettings.default(quick=False)
     thresholds = [float(t) for t in args.thresholds.split(",")]
-    print("| SAA threshold | rule | CD (m²) | F@0.2 | precision | recall | points |")
-    print("|---|---|---:|---:|---:|---:|---:|")
-    for saa_threshold in (float(s) for s in args.saa.split(",")):
-        config = settings.pipeline.model_copy(update={"saa_threshold": saa_threshold})
+    print("| CFAR pfa | SAA threshold | rule | CD (m²) | F@0.2 | precision | recall | points |")
+    print("|---|---|---|---:|---:|---:|---:|---:|")
+    base = settings.pipeline
+    pfas = ([float(p) for p in args.pfa.split(",")] if args.pfa
+            else [base.point_cloud.cfar_pfa])
+    for pfa, saa_threshold in ((p, float(s)) for p in pfas for s in args.saa.split(",")):
+        config = base.model_copy(update={
+            "saa_threshold": saa_threshold,
+            "point_cloud": base.point_cloud.model_copy(update={"cfar_pfa": pfa})})
         clouds = {name: labelled_network_inputs(Sequence(args.sequences / name), config)
                   for name in (*HELD_OUT, *FIT, VALIDATE)}
         path = fit_rdm([clouds[n] for n in FIT], clouds[VALIDATE],
-                       args.work / f"rdm_saa{saa_threshold:g}.pt", settings.training,
+                       args.work / f"rdm_pfa{pfa:g}_saa{saa_threshold:g}.pt", settings.training,
                        progress=False)
         model = Denoiser.load(path, device="cpu")
         rows: dict[str, list] = {}
@@ -88,7 +95,7 @@ def main() -> None:
         for label, scored in rows.items():
             def mean(key, scored=scored):
                 return np.nanmean([np.nan if r[key] is None else r[key] for r in scored])
-            print(f"| {saa_threshold:g} | {label} | {mean('cd'):.3f} | {mean('fscore@0.2'):.3f}"
+            print(f"| {pfa:g} | {saa_threshold:g} | {label} | {mean('cd'):.3f} | {mean('fscore@0.2'):.3f}"
                   f" | {mean('precision@0.2'):.2f} | {mean('recall@0.2'):.3f} "
                   f"| {mean('n_output'):.0f} |", flush=True)
 

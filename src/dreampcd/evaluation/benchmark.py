@@ -31,9 +31,13 @@ from dreampcd.evaluation.tables import MethodResult, Table
 from dreampcd.evaluation.training import TrainingSettings, train_baselines
 
 OUTDOOR_SCENES = ("parking",)
-# SAA voxels kept above this fraction of the image maximum (chosen on the training sequences,
-# docs/evaluation.md "Decision settings")
+# The DREAM-PCD rows' decision settings, chosen on the training sequences only
+# (scripts/sweep_decisions.py, docs/evaluation.md "Decision settings"): SAA voxels kept above
+# this fraction of the image maximum; the CFAR false-alarm probability of the single-frame
+# clouds (a sensitive detector: the network sorts the points); the clean-probability threshold
 BENCHMARK_SAA_THRESHOLD = 0.01
+BENCHMARK_CFAR_PFA = 3e-2
+BENCHMARK_RDM_THRESHOLD = 0.35
 
 
 def open_sequence(path: str | os.PathLike):
@@ -100,17 +104,21 @@ class BenchmarkSettings:
                 seed: int = 0) -> BenchmarkSettings:
         """The benchmark's settings; ``quick``: 3 scored frames + the last, EMD on 1024
         points, shorter training, SAA within 3 m of the vertical radar's path (full: 4 m).
-        SAA: 0.1 m voxels and every voxel above 1 % of the image maximum (the network, or
-        outlier removal without RDM, decides which of them to keep; see docs/evaluation.md).
+        SAA: 0.1 m voxels and every voxel above 1 % of the image maximum; single-frame CFAR
+        at a false-alarm probability of 3e-2; clean-probability threshold 0.35 (the network, or
+        outlier removal without RDM, decides which points to keep; see docs/evaluation.md).
         ``weights`` None: the RDM network is trained on the training sequences
         (`train_rdm`); else those weights are used."""
+        from dreampcd.dsp import PointCloudOptions
         from dreampcd.pipeline import PipelineConfig
 
         protocol = Protocol(n_frames=3 if quick else 4, emd_points=1024 if quick else 2048,
                             seed=seed)
         training = TrainingSettings.quick(seed) if quick else TrainingSettings(seed)
         pipeline = PipelineConfig(saa_voxel_m=0.1, saa_max_range_m=3.0 if quick else 4.0,
-                                  saa_threshold=BENCHMARK_SAA_THRESHOLD, seed=seed,
+                                  saa_threshold=BENCHMARK_SAA_THRESHOLD,
+                                  point_cloud=PointCloudOptions(cfar_pfa=BENCHMARK_CFAR_PFA),
+                                  rdm_threshold=BENCHMARK_RDM_THRESHOLD, seed=seed,
                                   weights=Path(weights) if weights else None)
         return cls(protocol, training, pipeline)
 
