@@ -4,7 +4,8 @@
 
 Without ``--sequence`` a ``room`` sequence is simulated once into ``out/bench-pipeline`` (reused
 on later runs). Prints, per horizontal-radar frame (10 frames/s), the median time of the
-single-frame cloud, NCA, RDM and fusion and their sum (floor: 100 ms), the bare range + Doppler
+single-frame cloud, NCA, RDM and fusion and their sum (floor: 100 ms), with the default detector
+and with the benchmark's more sensitive one (`BENCHMARK_CFAR_PFA`), the bare range + Doppler
 FFTs of the same cube as the plain reference and the ratio; and, separately, the SAA cost: the
 per-vertical-frame update (range compression + resampling + back-projection of its aperture
 positions, amortised over the frames of one horizontal period) and the image -> points step.
@@ -50,33 +51,27 @@ def main() -> None:
                                  seconds=args.seconds, progress=True)
     seq = Sequence(path)
 
-    # horizontal path: single-frame cloud + NCA + RDM + fusion (SAA measured below)
+    # horizontal path: single-frame cloud + NCA + RDM + fusion (SAA measured below), with the
+    # default detector and with the benchmark's more sensitive one
+    from dreampcd.dsp import PointCloudOptions
+    from dreampcd.evaluation.benchmark import BENCHMARK_CFAR_PFA
     from dreampcd.rdm.inference import simulated_weights_path
 
     weights = simulated_weights_path()  # the sequence is simulated
-    pipeline = DreamPCD(PipelineConfig(without=("saa",), device=args.device, weights=weights))
-    _ = pipeline.denoiser  # load the weights before timing
-    stages: dict[str, list[float]] = {}
-    totals, references, points = [], [], []
-    for frame in pipeline.run(seq):
-        for name, ms in frame.timings_ms.items():
-            stages.setdefault(name, []).append(ms)
-        totals.append(sum(frame.timings_ms.values()))
-        points.append(len(frame.nca))
+    references = []
     for _, _, cube in seq.iter_cubes("1843_azi"):
         t0 = time.perf_counter()
         bare_ffts(cube)
         references.append(1e3 * (time.perf_counter() - t0))
-    skip = min(2, len(totals) - 1)  # the first frames include one-off start-up costs
-    print(f"sequence {path}: {len(totals)} horizontal frames, up to {max(points)} accumulated "
-          f"points, torch threads {args.threads}, device {args.device}")
-    for name, values in stages.items():
-        print(f"  {name:>14}: median {statistics.median(values[skip:]):7.2f} ms/frame")
-    total = statistics.median(totals[skip:])
     ref = statistics.median(references)
-    print(f"  {'total':>14}: median {total:7.2f} ms/frame (floor 100 ms; 10 frames/s)")
-    print(f"  bare range+Doppler FFTs: median {ref:.2f} ms/frame; ratio total/FFTs "
-          f"{total / ref:.1f}x")
+    print(f"sequence {path}: torch threads {args.threads}, device {args.device}; bare "
+          f"range+Doppler FFTs (the plain reference): median {ref:.2f} ms/frame")
+    for label, options in (("default detector", PointCloudOptions()),
+                           (f"benchmark detector (CFAR pfa {BENCHMARK_CFAR_PFA:g})",
+                            PointCloudOptions(cfar_pfa=BENCHMARK_CFAR_PFA))):
+        horizontal_path(DreamPCD(PipelineConfig(without=("saa",), device=args.device,
+                                                weights=weights, point_cloud=options)),
+                        seq, label, ref)
 
     at_the_cap(weights, args.device)
 
@@ -109,6 +104,26 @@ def main() -> None:
     print(f"  SAA update: median {statistics.median(per_frame):.1f} ms per vertical frame "
           f"(200 frames/s => {statistics.median(per_frame) * 200 / 1e3:.2f} s per second of "
           f"data); image -> points median {statistics.median(to_points):.1f} ms per read")
+
+
+def horizontal_path(pipeline: DreamPCD, seq, label: str, reference_ms: float) -> None:
+    """Print the per-frame median of every stage without SAA, their sum and its ratio to the
+    bare FFTs."""
+    _ = pipeline.denoiser  # load the weights before timing
+    stages: dict[str, list[float]] = {}
+    totals, points = [], []
+    for frame in pipeline.run(seq):
+        for name, ms in frame.timings_ms.items():
+            stages.setdefault(name, []).append(ms)
+        totals.append(sum(frame.timings_ms.values()))
+        points.append(len(frame.nca))
+    skip = min(2, len(totals) - 1)  # the first frames include one-off start-up costs
+    print(f" {label}: {len(totals)} horizontal frames, up to {max(points)} accumulated points")
+    for name, values in stages.items():
+        print(f"  {name:>14}: median {statistics.median(values[skip:]):7.2f} ms/frame")
+    total = statistics.median(totals[skip:])
+    print(f"  {'total':>14}: median {total:7.2f} ms/frame (floor 100 ms; 10 frames/s); "
+          f"ratio total/FFTs {total / reference_ms:.1f}x")
 
 
 def joint_denoiser(device: str):
