@@ -1,21 +1,23 @@
 """Choose the benchmark's decision settings on its TRAINING sequences only (never on test ones).
 
-For every SAA threshold (fraction of the image maximum; `PipelineConfig.saa_threshold`) the
-pipeline runs without RDM on the six training sequences of the full benchmark
+For every CFAR false-alarm probability of the single-frame clouds (``--pfa``;
+`PointCloudOptions.cfar_pfa`) and SAA threshold (fraction of the image maximum;
+`PipelineConfig.saa_threshold`) the pipeline runs without RDM on the six training sequences of the full benchmark
 (`dreampcd.pipeline.labelled_network_inputs`, the benchmark's pipeline settings). The first two,
 train_room_101 and train_corridor_102, are held out and scored like the benchmark (their scored
 frames, `dreampcd.evaluation.protocol.score` against the LiDAR reference); the RDM network is
 trained on the other four exactly as the benchmark trains it (`fit_rdm`: three fitted, the last
-validates). Printed per SAA threshold: the pipeline without RDM (statistical outlier removal of
+validates). Printed per setting: the pipeline without RDM (statistical outlier removal of
 the NCA and of the SAA points), and with the network at each decision threshold, its SAA points
 chosen by the network (`saa_points="network"`, the default) or by outlier removal.
 
-    python scripts/sweep_decisions.py SEQUENCES_DIR [--saa 0.35,0.05,0.01]
-        [--thresholds 0.3,0.4,0.5,0.6] [--work DIR]
+    python scripts/sweep_decisions.py SEQUENCES_DIR [--pfa 1e-3,1e-2,3e-2]
+        [--saa 0.35,0.05,0.01] [--thresholds 0.3,0.35,0.4,0.5] [--work DIR]
 
 SEQUENCES_DIR holds the full benchmark's sequences (``scripts/run_benchmark.sh`` makes them).
-The figures of docs/evaluation.md ("Decision settings") come from the defaults; about 15 min
-per SAA threshold on a 2-core CPU (the trained networks are kept in ``--work``).
+The figures of docs/evaluation.md ("Decision settings") come from these options (``--pfa``
+defaults to the benchmark's); about 15-25 min per setting on a 2-core CPU, more for a more
+sensitive detector (the trained networks are kept in ``--work``).
 """
 
 from __future__ import annotations
