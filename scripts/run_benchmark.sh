@@ -5,17 +5,19 @@
 #
 # 1. the full benchmark: simulate the full sets (fixed seeds, 8 s sequences, 6 training and 9
 #    test; dreampcd.evaluation.sequences), train the baselines and the RDM network on the
-#    training sequences, run every method and ablation -> $WORK/report (about 45 min on a
+#    training sequences, run every method and ablation -> $WORK/report (about 70 min on a
 #    2-core CPU);
 # 2. the decision-setting sweep on the training sequences only (docs/evaluation.md,
-#    "Decision settings") -> printed tables (about 12 min per SAA threshold).
+#    "Decision settings": the rows with the Doppler residual) -> printed tables (about 25 min
+#    per CFAR setting).
 # Every step resumes: rerunning skips finished sequences, models and per-(method, sequence)
 # results. `dreampcd benchmark --quick --simulate DIR --out DIR2` is the smoke version
-# (5 min 47 s on this 2-core machine, 2026-12-14).
+# (16 min on this 2-core machine with another job beside it, 2026-12-14).
 set -euo pipefail
 WORK=${1:-/work/bench_full}
 DREAMPCD=${DREAMPCD:-.venv/bin/dreampcd}
 
 $DREAMPCD benchmark --simulate "$WORK/sequences" --out "$WORK/report" --quiet
 
-.venv/bin/python scripts/sweep_decisions.py "$WORK/sequences" --work "$WORK/sweep"
+.venv/bin/python scripts/sweep_decisions.py "$WORK/sequences" --pfa 1e-3,1e-2,3e-2 --saa 0.01 \
+    --work "$WORK/sweep"
