@@ -3,7 +3,6 @@
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from dreampcd.geometry import Pose
 from dreampcd.geometry.pose import Trajectory
 from dreampcd.nca.doppler import radar_velocity, static_doppler_residual, with_doppler_residual
 from dreampcd.pointcloud import PointCloud
@@ -50,10 +49,6 @@ def test_velocity_is_in_the_radar_frame_and_zero_before_the_start():
     np.testing.assert_allclose(radar_velocity(trajectory, -1.0), 0.0, atol=1e-12)
 
 
-def test_cloud_without_doppler_is_left_alone_and_a_point_at_the_origin_is_finite():
-    trajectory = Trajectory.from_poses(np.array([0.0, 1.0]), Pose(
-        Rotation.identity(2), np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]])))
-    bare = PointCloud(np.ones((3, 3), np.float32))
-    assert with_doppler_residual(bare, trajectory, 0.5) is bare
+def test_a_point_at_the_origin_is_finite():
     origin = PointCloud(np.zeros((1, 3), np.float32), {"doppler": np.array([0.2], np.float32)})
     np.testing.assert_allclose(static_doppler_residual(origin, [0, 1, 0]), [0.2])

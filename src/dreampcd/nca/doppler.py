@@ -23,11 +23,9 @@ VELOCITY_DT_S = 0.02
 def radar_velocity(trajectory, time_s: float, dt_s: float = VELOCITY_DT_S) -> np.ndarray:
     """float64 (3,): the radar's velocity at ``time_s`` in its own frame (m/s), from the poses
     at ``time_s - dt_s`` and ``time_s`` (clamped to the trajectory's span)."""
-    now = trajectory.at(float(time_s), clamp=True)
-    before = trajectory.at(float(time_s) - dt_s, clamp=True)
-    world_velocity = (np.asarray(now.translation, np.float64)
-                      - np.asarray(before.translation, np.float64)) / dt_s
-    return now.rotation.inv().apply(world_velocity.reshape(3))
+    poses = trajectory.at(np.array([time_s - dt_s, time_s], np.float64), clamp=True)
+    positions = np.asarray(poses.translation, np.float64).reshape(2, 3)
+    return poses.rotation[1].inv().apply((positions[1] - positions[0]) / dt_s)
 
 
 def static_doppler_residual(cloud: PointCloud, velocity: np.ndarray) -> np.ndarray:
@@ -42,9 +40,6 @@ def static_doppler_residual(cloud: PointCloud, velocity: np.ndarray) -> np.ndarr
 
 def with_doppler_residual(cloud: PointCloud, trajectory, time_s: float) -> PointCloud:
     """The radar-frame single-frame ``cloud`` with its ``doppler_residual`` attribute (see the
-    module docstring); ``trajectory`` is the radar's, ``time_s`` the frame time. A cloud without
-    ``doppler`` is returned as it is."""
-    if "doppler" not in cloud:
-        return cloud
+    module docstring); ``trajectory`` is the radar's, ``time_s`` the frame time."""
     return cloud.with_attributes(
         doppler_residual=static_doppler_residual(cloud, radar_velocity(trajectory, time_s)))
