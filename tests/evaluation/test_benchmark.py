@@ -178,3 +178,30 @@ def test_sequence_group_rules(tmp_path):
     assert changed.start_frequency_hz == 78e9 and changed.sample_rate_hz == 10e6
     assert changed.start_frequency_hz + changed.ramp_bandwidth_hz == pytest.approx(80.2e9)
     assert sequence_group(_FakeSeq(tmp_path / "room", both, changed), train) == "new-radar"
+
+
+def test_fit_rdm_adds_saa_dropout_copies(monkeypatch, tmp_path):
+    """The benchmark's network also learns every fitted and validation cloud without its SAA
+    cloud (the input of ColoRadar-style data); clouds that have no SAA are not doubled."""
+    import dreampcd.rdm.train as rdm_train
+    from dreampcd.evaluation.training import fit_rdm
+    from dreampcd.rdm.data import LabelledCloud
+    from dreampcd.pointcloud import PointCloud
+
+    def cloud(name, with_saa=True):
+        xyz = np.zeros((3, 3), np.float32)
+        return LabelledCloud(PointCloud(xyz), PointCloud(xyz) if with_saa else None, name)
+
+    seen = {}
+    monkeypatch.setattr(rdm_train, "train", lambda fit, val, *a, **k: seen.update(fit=fit,
+                                                                                   val=val))
+    fit_seqs = [[cloud("a/frame_1"), cloud("a/frame_2", with_saa=False)], [cloud("b/frame_1")]]
+    val_seq = [cloud(f"v/frame_{i}") for i in range(12)]
+    fit_rdm(fit_seqs, val_seq, tmp_path / "rdm.pt", TrainingSettings(), progress=False)
+    assert [(c.name, c.saa is None) for c in seen["fit"]] == [
+        ("a/frame_1", False), ("a/frame_2", True), ("b/frame_1", False),
+        ("a/frame_1_nosaa", True), ("b/frame_1_nosaa", True)]
+    assert seen["fit"][3].nca is seen["fit"][0].nca
+    assert [c.name for c in seen["val"]] == ["v/frame_0", "v/frame_10", "v/frame_11",
+                                             "v/frame_0_nosaa", "v/frame_10_nosaa",
+                                             "v/frame_11_nosaa"]

@@ -10,7 +10,10 @@ learned method sees the same data: the pipeline runs on each of them without RDM
 SAA point of every frame is labelled from the LiDAR, and the network is trained to classify both
 (`FeatureConfig(classify_saa=True)`, the paper's design) with the recipe of the shipped weights
 (`dreampcd.rdm.train.recipe`). The last training sequence validates (early stopping and the
-decision threshold, every tenth frame and its last); the others are fitted.
+decision threshold, every tenth frame and its last); the others are fitted. Every fitted and
+validation cloud is also given once without its SAA cloud (SAA dropout), so that the network
+knows the input of a radar with no vertical partner: ColoRadar-style data and the ablation
+without SAA. Trained on SAA clouds only, it kept the far noise of such inputs.
 """
 
 from __future__ import annotations
@@ -116,8 +119,9 @@ def fit_rdm(fit_sequences: list[list], val_sequence: list, path: str | os.PathLi
             settings: TrainingSettings | None = None, progress: bool = True) -> Path:
     """Train the benchmark's RDM network (SAA points classified too) on the labelled clouds of
     ``fit_sequences`` (one list of `LabelledCloud` per sequence), validated on every tenth
-    frame and the last of ``val_sequence``; writes ``path`` (no resume file left). `train`
-    seeds everything from ``settings.seed``."""
+    frame and the last of ``val_sequence``, each cloud with and without its SAA cloud; writes
+    ``path`` (no resume file left). `train` seeds everything from ``settings.seed``."""
+    from dreampcd.rdm.data import LabelledCloud
     from dreampcd.rdm.features import FeatureConfig
     from dreampcd.rdm.model import RDMConfig
     from dreampcd.rdm.train import recipe, resume_path, train
@@ -125,9 +129,14 @@ def fit_rdm(fit_sequences: list[list], val_sequence: list, path: str | os.PathLi
     settings = settings or TrainingSettings()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fit = [c for clouds in fit_sequences for c in clouds]
-    val = [val_sequence[i] for i in sorted({*range(0, len(val_sequence), 10),
-                                            len(val_sequence) - 1})]
+
+    def with_saa_dropout(clouds: list) -> list:
+        return clouds + [LabelledCloud(c.nca, None, f"{c.name}_nosaa")
+                         for c in clouds if c.saa is not None]
+
+    fit = with_saa_dropout([c for clouds in fit_sequences for c in clouds])
+    val = with_saa_dropout([val_sequence[i] for i in sorted({*range(0, len(val_sequence), 10),
+                                                             len(val_sequence) - 1})])
     train(fit, val, path, recipe(settings.rdm_epochs, settings.rdm_steps, None, "shrink",
                                  settings.seed),
           RDMConfig(), FeatureConfig(use_saa=True, classify_saa=True, doppler_residual=True),
