@@ -9,6 +9,7 @@ fixed parent frame, interpolated linearly in position and by SLERP in rotation.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
@@ -211,10 +212,15 @@ class Trajectory:
         else:
             pos = np.stack([np.interp(tq, self.times, self.positions[:, k]) for k in range(3)],
                            axis=1)
-            rot = Slerp(self.times, self.rotations)(tq)
+            rot = self._slerp(tq)
         if scalar:
             return Pose(rot[0], pos[0])
         return Pose(rot, pos)
+
+    @cached_property
+    def _slerp(self) -> Slerp:
+        """The rotation interpolant, built once: building it costs far more than a query."""
+        return Slerp(self.times, self.rotations)
 
     def compose(self, extrinsic: Pose, name: str | None = None) -> Trajectory:
         """The trajectory of a sensor rigidly mounted with ``extrinsic`` (sensor -> this frame):
