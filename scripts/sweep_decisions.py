@@ -9,7 +9,8 @@ frames, `dreampcd.evaluation.protocol.score` against the LiDAR reference); the R
 trained on the other four exactly as the benchmark trains it (`fit_rdm`: three fitted, the last
 validates). Printed per setting: the pipeline without RDM (statistical outlier removal of
 the NCA and of the SAA points), and with the network at each decision threshold, its SAA points
-chosen by the network (`saa_points="network"`, the default) or by outlier removal.
+chosen by the network (`saa_points="network"`, the default) or by outlier removal, and with the
+SAA cloud left out of the network's input and of the output (data without a vertical radar).
 
     python scripts/sweep_decisions.py SEQUENCES_DIR [--pfa 1e-3,1e-2,3e-2]
         [--saa 0.35,0.05,0.01] [--thresholds 0.3,0.35,0.4,0.5] [--work DIR]
@@ -89,11 +90,16 @@ def main() -> None:
                 nca = cloud.nca.with_attributes(probability=p_nca)
                 saa = (cloud.saa.with_attributes(probability=p_saa) if cloud.saa is not None
                        else None)
+                alone = cloud.nca.with_attributes(
+                    probability=model.predict_points(cloud.nca, None)[0])
                 for t in thresholds:
                     for rule in ("network", "outliers"):
                         rows.setdefault(f"RDM {t:g}, SAA points by {rule}", []).append(
                             score(output_cloud(nca, saa, t, rule, config), ref,
                                   settings.protocol))
+                    rows.setdefault(f"RDM {t:g}, SAA left out", []).append(
+                        score(output_cloud(alone, None, t, "network", config), ref,
+                              settings.protocol))
         for label, scored in rows.items():
             def mean(key, scored=scored):
                 return np.nanmean([np.nan if r[key] is None else r[key] for r in scored])

@@ -37,7 +37,7 @@ OUTDOOR_SCENES = ("parking",)
 # clouds (a sensitive detector: the network sorts the points); the clean-probability threshold
 BENCHMARK_SAA_THRESHOLD = 0.01
 BENCHMARK_CFAR_PFA = 3e-2
-BENCHMARK_RDM_THRESHOLD = 0.35
+BENCHMARK_RDM_THRESHOLD = 0.4
 
 
 def open_sequence(path: str | os.PathLike):
@@ -105,7 +105,7 @@ class BenchmarkSettings:
         """The benchmark's settings; ``quick``: 3 scored frames + the last, EMD on 1024
         points, shorter training, SAA within 3 m of the vertical radar's path (full: 4 m).
         SAA: 0.1 m voxels and every voxel above 1 % of the image maximum; single-frame CFAR
-        at a false-alarm probability of 3e-2; clean-probability threshold 0.35 (the network, or
+        at a false-alarm probability of 3e-2; clean-probability threshold 0.4 (the network, or
         outlier removal without RDM, decides which points to keep; see docs/evaluation.md).
         ``weights`` None: the RDM network is trained on the training sequences
         (`train_rdm`); else those weights are used."""
