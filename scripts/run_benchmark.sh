@@ -8,8 +8,8 @@
 #    training sequences, run every method and ablation -> $WORK/report (about 70 min on a
 #    2-core CPU);
 # 2. the decision-setting sweep on the training sequences only (docs/evaluation.md,
-#    "Decision settings": the rows with the Doppler residual) -> printed tables (about 25 min
-#    per CFAR setting).
+#    "Decision settings": the table of the network with SAA dropout; add --pfa 1e-3,1e-2,3e-2
+#    for a detector sweep) -> printed table (about 15-25 min per CFAR setting).
 # Every step resumes: rerunning skips finished sequences, models and per-(method, sequence)
 # results. `dreampcd benchmark --quick --simulate DIR --out DIR2` is the smoke version
 # (16 min on this 2-core machine with another job beside it, 2026-12-14).
@@ -19,5 +19,4 @@ DREAMPCD=${DREAMPCD:-.venv/bin/dreampcd}
 
 $DREAMPCD benchmark --simulate "$WORK/sequences" --out "$WORK/report" --quiet
 
-.venv/bin/python scripts/sweep_decisions.py "$WORK/sequences" --pfa 1e-3,1e-2,3e-2 --saa 0.01 \
-    --work "$WORK/sweep"
+.venv/bin/python scripts/sweep_decisions.py "$WORK/sequences" --saa 0.01 --work "$WORK/sweep"

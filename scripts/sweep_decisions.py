@@ -2,8 +2,9 @@
 
 For every CFAR false-alarm probability of the single-frame clouds (``--pfa``;
 `PointCloudOptions.cfar_pfa`) and SAA threshold (fraction of the image maximum;
-`PipelineConfig.saa_threshold`) the pipeline runs without RDM on the six training sequences of the full benchmark
-(`dreampcd.pipeline.labelled_network_inputs`, the benchmark's pipeline settings). The first two,
+`PipelineConfig.saa_threshold`) the pipeline runs without RDM on the six training sequences of
+the full benchmark (`dreampcd.pipeline.labelled_network_inputs`, the benchmark's pipeline
+settings). The first two,
 train_room_101 and train_corridor_102, are held out and scored like the benchmark (their scored
 frames, `dreampcd.evaluation.protocol.score` against the LiDAR reference); the RDM network is
 trained on the other four exactly as the benchmark trains it (`fit_rdm`: three fitted, the last
@@ -13,12 +14,13 @@ chosen by the network (`saa_points="network"`, the default) or by outlier remova
 SAA cloud left out of the network's input and of the output (data without a vertical radar).
 
     python scripts/sweep_decisions.py SEQUENCES_DIR [--pfa 1e-3,1e-2,3e-2]
-        [--saa 0.35,0.05,0.01] [--thresholds 0.3,0.35,0.4,0.5] [--work DIR]
+        [--saa 0.35,0.05,0.01] [--thresholds 0.3,0.35,0.4,0.5] [--frames N] [--work DIR]
 
 SEQUENCES_DIR holds the full benchmark's sequences (``scripts/run_benchmark.sh`` makes them).
 The figures of docs/evaluation.md ("Decision settings") come from these options (``--pfa``
 defaults to the benchmark's); about 15-25 min per setting on a 2-core CPU, more for a more
-sensitive detector (the trained networks are kept in ``--work``).
+sensitive detector. The trained networks are kept in ``--work`` and reused by a rerun, which
+then only remakes the held-out inputs.
 """
 
 from __future__ import annotations
@@ -49,6 +51,9 @@ def main() -> None:
     parser.add_argument("--pfa", default=None, help="CFAR false-alarm probabilities to try "
                         "(comma list; default: the benchmark's)")
     parser.add_argument("--thresholds", default="0.3,0.35,0.4,0.5")
+    parser.add_argument("--frames", type=int, default=None,
+                        help="evenly spaced scored frames per held-out sequence, plus the last "
+                        "(default: the benchmark's 4); more frames, less noise in the choice")
     parser.add_argument("--work", type=Path, default=Path("sweep_work"))
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
@@ -64,11 +69,13 @@ def main() -> None:
         config = base.model_copy(update={
             "saa_threshold": saa_threshold,
             "point_cloud": base.point_cloud.model_copy(update={"cfar_pfa": pfa})})
+        path = args.work / f"rdm_pfa{pfa:g}_saa{saa_threshold:g}.pt"
+        trained = path.is_file()
         clouds = {name: labelled_network_inputs(Sequence(args.sequences / name), config)
-                  for name in (*HELD_OUT, *FIT, VALIDATE)}
-        path = fit_rdm([clouds[n] for n in FIT], clouds[VALIDATE],
-                       args.work / f"rdm_pfa{pfa:g}_saa{saa_threshold:g}.pt", settings.training,
-                       progress=False)
+                  for name in (HELD_OUT if trained else (*HELD_OUT, *FIT, VALIDATE))}
+        if not trained:
+            fit_rdm([clouds[n] for n in FIT], clouds[VALIDATE], path, settings.training,
+                    progress=False)
         model = Denoiser.load(path, device="cpu")
         rows: dict[str, list] = {}
         for name in HELD_OUT:
@@ -78,7 +85,8 @@ def main() -> None:
             times = dict(zip(numbers.tolist(), seq.frame_times(config.horizontal_sensor),
                              strict=True))
             by_number = {int(c.name.rsplit("_", 1)[1]): c for c in clouds[name]}
-            for number in evaluation_frames(numbers, settings.protocol.n_frames).tolist():
+            for number in evaluation_frames(numbers, args.frames or settings.protocol.n_frames
+                                            ).tolist():
                 cloud, ref = by_number[number], reference.at(times[number])
                 keep = statistical_outlier_mask(cloud.nca.xyz, config.outlier_neighbours,
                                                 config.outlier_std_ratio)
@@ -103,9 +111,9 @@ def main() -> None:
         for label, scored in rows.items():
             def mean(key, scored=scored):
                 return np.nanmean([np.nan if r[key] is None else r[key] for r in scored])
-            print(f"| {pfa:g} | {saa_threshold:g} | {label} | {mean('cd'):.3f} | {mean('fscore@0.2'):.3f}"
-                  f" | {mean('precision@0.2'):.2f} | {mean('recall@0.2'):.3f} "
-                  f"| {mean('n_output'):.0f} |", flush=True)
+            print(f"| {pfa:g} | {saa_threshold:g} | {label} | {mean('cd'):.3f} "
+                  f"| {mean('fscore@0.2'):.3f} | {mean('precision@0.2'):.2f} "
+                  f"| {mean('recall@0.2'):.3f} | {mean('n_output'):.0f} |", flush=True)
 
 
 if __name__ == "__main__":
