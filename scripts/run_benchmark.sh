@@ -12,7 +12,7 @@
 #    for a detector sweep) -> printed table (about 15-25 min per CFAR setting).
 # Every step resumes: rerunning skips finished sequences, models and per-(method, sequence)
 # results. `dreampcd benchmark --quick --simulate DIR --out DIR2` is the smoke version
-# (16 min on this 2-core machine with another job beside it, 2026-12-14).
+# (4 min 35 s on this 2-core machine, idle, 2026-12-14).
 set -euo pipefail
 WORK=${1:-/work/bench_full}
 DREAMPCD=${DREAMPCD:-.venv/bin/dreampcd}
