@@ -185,8 +185,8 @@ def test_fit_rdm_adds_saa_dropout_copies(monkeypatch, tmp_path):
     cloud (the input of ColoRadar-style data); clouds that have no SAA are not doubled."""
     import dreampcd.rdm.train as rdm_train
     from dreampcd.evaluation.training import fit_rdm
-    from dreampcd.rdm.data import LabelledCloud
     from dreampcd.pointcloud import PointCloud
+    from dreampcd.rdm.data import LabelledCloud
 
     def cloud(name, with_saa=True):
         xyz = np.zeros((3, 3), np.float32)
