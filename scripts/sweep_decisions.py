@@ -4,9 +4,10 @@ For every CFAR false-alarm probability of the single-frame clouds (``--pfa``;
 `PointCloudOptions.cfar_pfa`) and SAA threshold (fraction of the image maximum;
 `PipelineConfig.saa_threshold`) the pipeline runs without RDM on the six training sequences of
 the full benchmark (`dreampcd.pipeline.labelled_network_inputs`, the benchmark's pipeline
-settings). The first two, train_room_101 and train_corridor_102, are held out and scored like
-the benchmark (their scored frames, `dreampcd.evaluation.protocol.score` against the LiDAR
-reference); the RDM network is trained on the other four exactly as the benchmark trains it
+settings). The first two, train_room_101 and train_corridor_102, are held out: the
+benchmark's pipeline itself (`DreamPCD`: temporal fusion, every point scored) runs on them and
+they are scored like the benchmark (their scored frames, `dreampcd.evaluation.protocol.score`
+against the LiDAR reference); the RDM network is trained on the other four exactly as the benchmark trains it
 (`fit_rdm`: three fitted, the last validates). Printed per setting: the pipeline without RDM
 (statistical outlier removal of the NCA and of the SAA points), and with the network at each
 decision threshold, its SAA points chosen by the network (`saa_points="network"`, the default)
@@ -20,7 +21,7 @@ SEQUENCES_DIR holds the full benchmark's sequences (``scripts/run_benchmark.sh``
 The figures of docs/evaluation.md ("Decision settings") come from these options (``--pfa``
 defaults to the benchmark's); about 15-25 min per setting on a 2-core CPU, more for a more
 sensitive detector. The trained networks are kept in ``--work`` and reused by a rerun, which
-then only remakes the held-out inputs.
+then only reruns the held-out sequences.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from dreampcd.datasets import Sequence
 from dreampcd.evaluation.benchmark import BenchmarkSettings
 from dreampcd.evaluation.protocol import LidarReference, evaluation_frames, score
 from dreampcd.evaluation.training import fit_rdm
-from dreampcd.pipeline import labelled_network_inputs, statistical_outlier_mask
+from dreampcd.pipeline import DreamPCD, labelled_network_inputs
 from dreampcd.pipeline.core import output_cloud
 from dreampcd.rdm import Denoiser
 
@@ -53,7 +54,7 @@ def main() -> None:
     parser.add_argument("--thresholds", default="0.3,0.35,0.4,0.5")
     parser.add_argument("--frames", type=int, default=None,
                         help="evenly spaced scored frames per held-out sequence, plus the last "
-                        "(default: the benchmark's 4); more frames, less noise in the choice")
+                        "(default: the benchmark's 9); more frames, less noise in the choice")
     parser.add_argument("--work", type=Path, default=Path("sweep_work"))
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
@@ -71,9 +72,9 @@ def main() -> None:
             "point_cloud": base.point_cloud.model_copy(update={"cfar_pfa": pfa})})
         path = args.work / f"rdm_pfa{pfa:g}_saa{saa_threshold:g}.pt"
         trained = path.is_file()
-        clouds = {name: labelled_network_inputs(Sequence(args.sequences / name), config)
-                  for name in (HELD_OUT if trained else (*HELD_OUT, *FIT, VALIDATE))}
         if not trained:
+            clouds = {name: labelled_network_inputs(Sequence(args.sequences / name), config)
+                      for name in (*FIT, VALIDATE)}
             fit_rdm([clouds[n] for n in FIT], clouds[VALIDATE], path, settings.training,
                     progress=False)
         model = Denoiser.load(path, device="cpu")
@@ -81,33 +82,26 @@ def main() -> None:
         for name in HELD_OUT:
             seq = Sequence(args.sequences / name)
             reference = LidarReference.from_sequence(seq, settings.protocol)
-            numbers = seq.frame_numbers(config.horizontal_sensor)
-            times = dict(zip(numbers.tolist(), seq.frame_times(config.horizontal_sensor),
-                             strict=True))
-            by_number = {int(c.name.rsplit("_", 1)[1]): c for c in clouds[name]}
-            for number in evaluation_frames(numbers, args.frames or settings.protocol.n_frames
-                                            ).tolist():
-                cloud, ref = by_number[number], reference.at(times[number])
-                keep = statistical_outlier_mask(cloud.nca.xyz, config.outlier_neighbours,
-                                                config.outlier_std_ratio)
-                sor = cloud.nca.with_attributes(probability=keep.astype(np.float32))
-                rows.setdefault("w/o RDM (outlier removal)", []).append(
-                    score(output_cloud(sor, cloud.saa, 0.5, "outliers", config), ref,
-                          settings.protocol))
-                p_nca, p_saa = model.predict_points(cloud.nca, cloud.saa)
-                nca = cloud.nca.with_attributes(probability=p_nca)
-                saa = (cloud.saa.with_attributes(probability=p_saa) if cloud.saa is not None
-                       else None)
-                alone = cloud.nca.with_attributes(
-                    probability=model.predict_points(cloud.nca, None)[0])
-                for t in thresholds:
-                    for rule in ("network", "outliers"):
-                        rows.setdefault(f"RDM {t:g}, SAA points by {rule}", []).append(
-                            score(output_cloud(nca, saa, t, rule, config), ref,
-                                  settings.protocol))
-                    rows.setdefault(f"RDM {t:g}, SAA left out", []).append(
-                        score(output_cloud(alone, None, t, "network", config), ref,
-                              settings.protocol))
+            frames = evaluation_frames(seq.frame_numbers(config.horizontal_sensor),
+                                       args.frames or settings.protocol.n_frames)
+            # the benchmark's pipeline itself (fusion, every point scored); one run per
+            # input, every threshold applied to the probabilities it gives
+            for without, rules in ((("rdm",), ()), ((), ("network", "outliers")),
+                                   (("saa",), ("network",))):
+                run = DreamPCD(config.model_copy(update={"without": without}),
+                               denoiser=model).run(seq, stop=int(frames[-1]) + 1)
+                for frame in (f for f in run if f.frame_number in frames):
+                    ref = reference.at(frame.time_s)
+                    if not rules:
+                        rows.setdefault("w/o RDM (outlier removal)", []).append(
+                            score(frame.output, ref, settings.protocol))
+                    for t in thresholds:
+                        for rule in rules:
+                            label = (f"RDM {t:g}, SAA left out" if without else
+                                     f"RDM {t:g}, SAA points by {rule}")
+                            rows.setdefault(label, []).append(score(
+                                output_cloud(frame.nca, frame.saa, t, rule, config), ref,
+                                settings.protocol))
         for label, scored in rows.items():
             def mean(key, scored=scored):
                 return np.nanmean([np.nan if r[key] is None else r[key] for r in scored])

@@ -102,23 +102,26 @@ class BenchmarkSettings:
     @classmethod
     def default(cls, quick: bool = False, weights: str | os.PathLike | None = None,
                 seed: int = 0) -> BenchmarkSettings:
-        """The benchmark's settings; ``quick``: 3 scored frames + the last, EMD on 1024
-        points, shorter training, SAA within 3 m of the vertical radar's path (full: 4 m).
-        SAA: 0.1 m voxels and every voxel above 1 % of the image maximum; single-frame CFAR
-        at a false-alarm probability of 3e-2; clean-probability threshold 0.4 (the network, or
-        outlier removal without RDM, decides which points to keep; see docs/evaluation.md).
+        """The benchmark's settings; full: 9 scored frames + the last, EMD on 2048 points, SAA
+        within 4 m of the vertical radar's path; ``quick``: 3 + the last, 1024 points, shorter
+        training, 3 m. SAA: 0.1 m voxels and every voxel above 1 % of the image maximum;
+        single-frame CFAR at a false-alarm probability of 3e-2; clean-probability threshold
+        0.4 (the network, or outlier removal without RDM, decides which points to keep); the
+        network scores every point every frame (``rdm_points_per_frame`` 0: the benchmark
+        measures the method, not the CPU real-time budget; see docs/evaluation.md).
         ``weights`` None: the RDM network is trained on the training sequences
         (`train_rdm`); else those weights are used."""
         from dreampcd.dsp import PointCloudOptions
         from dreampcd.pipeline import PipelineConfig
 
-        protocol = Protocol(n_frames=3 if quick else 4, emd_points=1024 if quick else 2048,
+        protocol = Protocol(n_frames=3 if quick else 9, emd_points=1024 if quick else 2048,
                             seed=seed)
         training = TrainingSettings.quick(seed) if quick else TrainingSettings(seed)
         pipeline = PipelineConfig(saa_voxel_m=0.1, saa_max_range_m=3.0 if quick else 4.0,
                                   saa_threshold=BENCHMARK_SAA_THRESHOLD,
                                   point_cloud=PointCloudOptions(cfar_pfa=BENCHMARK_CFAR_PFA),
-                                  rdm_threshold=BENCHMARK_RDM_THRESHOLD, seed=seed,
+                                  rdm_threshold=BENCHMARK_RDM_THRESHOLD,
+                                  rdm_points_per_frame=0, seed=seed,
                                   weights=Path(weights) if weights else None)
         return cls(protocol, training, pipeline)
 
