@@ -147,8 +147,9 @@ def at_the_cap(weights, device: str, frames: int = 9, new_points: int = 250,
     RadarEyes clouds' 20,000): an accumulator filled with NCA-like frames (walls and noise,
     the RDM benchmark's synthetic cloud) gets `new_points` per frame; the per-frame network
     budget (`rdm_points_per_frame`) against scoring the whole cloud every frame; and the budget
-    with a network that also scores `saa_points` SAA points every frame (the size of the full
-    benchmark's SAA clouds at 1 % of the image maximum)."""
+    with a network that also scores SAA points, of an SAA cloud of `saa_points` (the size of the
+    full benchmark's SAA clouds at 1 % of the image maximum): under the budget it scores them
+    at the NCA sample's fraction."""
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -169,7 +170,7 @@ def at_the_cap(weights, device: str, frames: int = 9, new_points: int = 250,
         pipeline = DreamPCD(config.model_copy(update={"rdm_points_per_frame": budget}),
                             denoiser=joint_denoiser(device) if saa is not None else None)
         run_nca = pipeline._accumulator()
-        fusion = pipeline._fusion()
+        fusion, saa_fusion = pipeline._fusion(), pipeline._fusion()
         run_nca.push(PointCloud(source.xyz[:cap], {k: v[:cap] for k, v in
                                                    source.attributes.items()}, "radar"),
                      Pose.identity(), 0.0, 1)
@@ -182,12 +183,12 @@ def at_the_cap(weights, device: str, frames: int = 9, new_points: int = 250,
                                                            source.attributes.items()}, "radar"),
                              Pose.identity(), 0.1 * (i + 1), i + 2)
                 nca = run_nca.cloud()
-            pipeline._denoise(nca, saa, fusion, 0.1 * (i + 1), timer, i + 2)
+            pipeline._denoise(nca, saa, fusion, saa_fusion, 0.1 * (i + 1), timer, i + 2)
             totals.append(sum(timer.ms.values()))
             rdm.append(timer.ms.get("rdm", 0.0))
         label = f"{budget} points per frame" if budget else "every point every frame"
         if saa is not None:
-            label += f" + {len(saa)} SAA points (a network that scores them)"
+            label += f" + its share of {len(saa)} SAA points (a network that scores them)"
         print(f"  at the NCA cap ({len(nca)} points, {new_points} new per frame), RDM scoring "
               f"{label}: NCA + RDM + fusion median {statistics.median(totals[1:]):.1f} ms/frame "
               f"(RDM {statistics.median(rdm[1:]):.1f} ms)")

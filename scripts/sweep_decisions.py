@@ -2,17 +2,17 @@
 
 For every CFAR false-alarm probability of the single-frame clouds (``--pfa``;
 `PointCloudOptions.cfar_pfa`) and SAA threshold (fraction of the image maximum;
-`PipelineConfig.saa_threshold`) the pipeline runs without RDM on the six training sequences of
-the full benchmark (`dreampcd.pipeline.labelled_network_inputs`, the benchmark's pipeline
-settings). The first two, train_room_101 and train_corridor_102, are held out: the
-benchmark's pipeline itself (`DreamPCD`: temporal fusion, every point scored) runs on them and
-they are scored like the benchmark (their scored frames, `dreampcd.evaluation.protocol.score`
-against the LiDAR reference); the RDM network is trained on the other four exactly as the benchmark trains it
-(`fit_rdm`: three fitted, the last validates). Printed per setting: the pipeline without RDM
-(statistical outlier removal of the NCA and of the SAA points), and with the network at each
-decision threshold, its SAA points chosen by the network (`saa_points="network"`, the default)
-or by outlier removal, and with the SAA cloud left out of the network's input and of the output
-(data without a vertical radar).
+`PipelineConfig.saa_threshold`), with the benchmark's other pipeline settings: the RDM network
+is trained exactly as the benchmark trains it (`fit_rdm`, on the pipeline's inputs without RDM,
+`dreampcd.pipeline.labelled_network_inputs`) on four of the six training sequences of the full
+benchmark, three fitted and the last validating. The other two, train_room_101 and
+train_corridor_102, are held out: the benchmark's pipeline itself (`DreamPCD`: temporal fusion,
+every point scored) runs on them, and they are scored like the benchmark (their scored frames,
+`dreampcd.evaluation.protocol.score` against the LiDAR reference). Printed per setting: the
+pipeline without RDM (statistical outlier removal of the NCA and of the SAA points), and with
+the network at each decision threshold, its SAA points chosen by the network
+(`saa_points="network"`, the default) or by outlier removal, and with the SAA cloud left out of
+the network's input and of the output (data without a vertical radar).
 
     python scripts/sweep_decisions.py SEQUENCES_DIR [--pfa 1e-3,1e-2,3e-2]
         [--saa 0.35,0.05,0.01] [--thresholds 0.3,0.35,0.4,0.5] [--frames N] [--work DIR]

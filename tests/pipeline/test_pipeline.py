@@ -14,7 +14,7 @@ class SnrDenoiser:
     def predict(self, nca, saa=None):
         return (nca["snr"] / (nca["snr"] + 100.0)).astype(np.float32)
 
-    def predict_points(self, nca, saa=None):
+    def predict_points(self, nca, saa=None, saa_rows=None):
         return self.predict(nca, saa), None
 
 
@@ -96,8 +96,11 @@ def test_output_is_the_clean_nca_points_and_the_chosen_saa_points(reflector_sequ
 class SaaScoringDenoiser(SnrDenoiser):
     """Also scores SAA points, like weights trained with classify_saa: p = intensity."""
 
-    def predict_points(self, nca, saa=None):
-        return self.predict(nca, saa), (None if saa is None else saa["intensity"].copy())
+    def predict_points(self, nca, saa=None, saa_rows=None):
+        if saa is None:
+            return self.predict(nca, saa), None
+        scored = saa if saa_rows is None else saa.select(saa_rows)
+        return self.predict(nca, saa), scored["intensity"].copy()
 
 
 def test_network_rule_keeps_the_saa_points_the_network_scores_clean(reflector_sequence):
@@ -244,6 +247,52 @@ def test_points_per_frame_budget_scores_samples_and_fuses_per_voxel(reflector_se
     _, inverse = np.unique(voxel, axis=0, return_inverse=True)
     for v in np.unique(inverse.reshape(-1)[scored]):
         assert np.ptp(p[inverse.reshape(-1) == v]) == 0
+
+
+class CountingSaaDenoiser(SaaScoringDenoiser):
+    """SaaScoringDenoiser that records how many NCA and SAA points each call scores."""
+
+    def __init__(self):
+        self.sizes = []
+
+    def predict_points(self, nca, saa=None, saa_rows=None):
+        p, p_saa = super().predict_points(nca, saa, saa_rows)
+        self.sizes.append((len(nca), None if p_saa is None else len(p_saa)))
+        return p, p_saa
+
+
+def test_budget_scores_saa_points_at_the_nca_fraction(reflector_sequence):
+    """Weights that score SAA points: above the budget the network scores the SAA points at
+    the fraction of the NCA sample (rounded up), so its tiles hold both in the proportions of
+    scoring everything, with the whole SAA cloud as evidence; each SAA point then carries its
+    voxel's fused probability (NaN, not output, where none was scored yet); below the budget
+    every SAA point is scored and output with this frame's own score."""
+    budget = 5
+    counting = CountingSaaDenoiser()
+    cfg = _config(rdm_points_per_frame=budget, saa_threshold=0.2, rdm_threshold=0.6)
+    frames = list(DreamPCD(cfg, denoiser=counting).run(reflector_sequence))
+    over = [f for f in frames if len(f.nca) > budget and len(f.saa) > 0]
+    assert over and len(over) < len(frames)
+    for f, (n_scored, m_scored) in zip(frames, counting.sizes, strict=True):
+        if len(f.saa) == 0:
+            continue
+        if len(f.nca) > budget:
+            assert n_scored == budget
+            assert m_scored == min(len(f.saa), -(-budget * len(f.saa) // len(f.nca)))
+        else:
+            assert (n_scored, m_scored) == (len(f.nca), len(f.saa))
+            np.testing.assert_allclose(f.saa["probability"], f.saa["intensity"])
+    last = over[-1]
+    p = last.saa["probability"]
+    scored = np.isfinite(p)
+    assert scored.any()
+    voxel = np.floor(last.saa.xyz / 0.2).astype(np.int64)
+    _, inverse = np.unique(voxel, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    for v in np.unique(inverse[scored]):
+        assert np.ptp(p[inverse == v]) == 0
+    saa_out = last.output.select(last.output["source"] == 1)
+    np.testing.assert_array_equal(saa_out.xyz, last.saa.xyz[np.nan_to_num(p, nan=0.0) >= 0.6])
 
 
 def test_doppler_residual_of_simulated_static_reflectors(reflector_sequence):

@@ -111,6 +111,10 @@ def test_classify_saa_appends_the_saa_points_as_rows():
     d = np.linalg.norm(saa.xyz[:, None] - saa.xyz[None], axis=-1)
     np.testing.assert_allclose(f[40:, 6], np.log1p((d <= r).sum(1)), rtol=1e-6)
     assert np.all(f[40:, 8] == 0)  # each SAA point is its own nearest SAA point
+    # saa_rows: only those SAA points get rows, with the evidence of the whole SAA cloud
+    rows = np.array([17, 3, 8])
+    np.testing.assert_array_equal(point_features(nca, saa, joint, saa_rows=rows),
+                                  f[np.concatenate([np.arange(40), 40 + rows])])
     # without an SAA cloud only the NCA rows remain
     assert point_features(nca, None, joint).shape == (40, 11)
     with pytest.raises(FormatError, match="classify_saa needs use_saa"):

@@ -60,10 +60,12 @@ class PipelineConfig(BaseModel):
     fusion: bool = Field(True, description="Kalman-style temporal fusion of probabilities.")
     fusion_voxel_m: float = Field(0.2, gt=0, description="Voxel of the temporal fusion, m.")
     rdm_points_per_frame: int = Field(2048, ge=0, description="With fusion: the network scores "
-                                      "at most this many points per frame, a fresh uniform "
-                                      "random sample of the accumulated cloud, and every point "
-                                      "gets its voxel's fused probability (a point in a voxel "
-                                      "not scored yet waits); 0: every point, every frame.")
+                                      "at most this many NCA points per frame, a fresh uniform "
+                                      "random sample of the accumulated cloud (and, weights "
+                                      "that score SAA points, the SAA points at the same "
+                                      "fraction), and every point gets its voxel's fused "
+                                      "probability (a point in a voxel not scored yet waits); "
+                                      "0: every point, every frame.")
     saa_points: Literal["network", "outliers", "confirmed"] = Field(
         "network", description="How SAA points join the output with RDM: 'network', those "
         "whose clean probability reaches rdm_threshold, as in the paper (the final cloud is "

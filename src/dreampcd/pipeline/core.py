@@ -10,7 +10,9 @@ For every frame ``t`` of the horizontal radar, in time order:
 3. the RDM network gives every accumulated NCA point a clean probability, using the SAA cloud as
    neighbourhood evidence; weights trained to classify SAA points too
    (`dreampcd.rdm.FeatureConfig.classify_saa`) score every SAA point in the same pass. The
-   temporal fusion filters each world voxel's NCA probability over frames;
+   temporal fusion filters each world voxel's NCA probability over frames. Above
+   ``rdm_points_per_frame`` NCA points the network scores a uniform random sample of them, and
+   of the SAA points at the same fraction, and every point gets its voxel's fused score;
 4. the output is the NCA points whose fused probability reaches the threshold, plus SAA points
    chosen by ``saa_points``: by default (``"network"``) those the network scores at or above the
    threshold, as in the paper (weights that do not score SAA points: outlier removal, as below);
@@ -134,10 +136,11 @@ class DreamPCD:
         """Yield the reconstruction at every horizontal frame ``N < stop`` (all by default)."""
         return PipelineRun(self, sequence).frames(stop)
 
-    def _denoise(self, nca: PointCloud, saa: PointCloud | None, fusion, t: float, timer,
-                 number: int) -> tuple[PointCloud, PointCloud, PointCloud | None]:
+    def _denoise(self, nca: PointCloud, saa: PointCloud | None, fusion, saa_fusion, t: float,
+                 timer, number: int) -> tuple[PointCloud, PointCloud, PointCloud | None]:
         """``(output, nca, saa)``: the output cloud, and the NCA (and, with weights that score
-        SAA points, the SAA) cloud with every point's ``probability``."""
+        SAA points, the SAA) cloud with every point's ``probability``. ``fusion`` and
+        ``saa_fusion``: the `TemporalFusion` of the NCA and of the SAA points (None without)."""
         cfg = self.config
         if not cfg.uses("rdm"):
             with timer("outlier_removal"):
@@ -148,21 +151,32 @@ class DreamPCD:
             return output, nca, saa
         budget = cfg.rdm_points_per_frame
         if fusion is not None and budget and len(nca) > budget:
-            # real time at the NCA cap: a uniform random sample per frame (the same tile
-            # statistics as scoring the whole cloud), fused per voxel over frames
-            chosen = np.random.default_rng([cfg.seed, number]).choice(len(nca), budget,
-                                                                        replace=False)
+            # real time at the NCA cap: a uniform random sample of the NCA points per frame and
+            # of the scored SAA points at the same fraction, so that the network's tiles hold
+            # both in the proportions of scoring everything; each fused per voxel over frames
+            rng = np.random.default_rng([cfg.seed, number])
+            chosen = rng.choice(len(nca), budget, replace=False)
+            saa_rows = (rng.choice(len(saa), -(-budget * len(saa) // len(nca)), replace=False)
+                        if saa is not None and len(saa) else None)
             with timer("rdm"):
-                sampled, saa_probability = self.denoiser.predict_points(nca.select(chosen), saa)
+                sampled, saa_sampled = self.denoiser.predict_points(nca.select(chosen), saa,
+                                                                    saa_rows=saa_rows)
             with timer("fusion"):
                 fusion.update(nca.xyz[chosen], sampled, t)
                 probability = fusion.query(nca.xyz)  # NaN in voxels not scored yet
+                saa_probability = None  # no SAA point, or weights that score NCA points only
+                if saa_rows is not None and saa_sampled is not None:
+                    saa_fusion.update(saa.xyz[saa_rows], saa_sampled, t)
+                    saa_probability = saa_fusion.query(saa.xyz)
         else:
             with timer("rdm"):
                 probability, saa_probability = self.denoiser.predict_points(nca, saa)
             if fusion is not None:
                 with timer("fusion"):
                     probability = fusion.update(nca, probability, t)
+                    if saa_probability is not None:  # for the frames above the budget;
+                        # below it the output uses this frame's unfused SAA scores
+                        saa_fusion.update(saa.xyz, saa_probability, t)
         nca = nca.with_attributes(probability=probability)
         if saa_probability is not None:
             saa = saa.with_attributes(probability=saa_probability)
@@ -191,6 +205,7 @@ class PipelineRun:
         self.accumulator = pipeline._accumulator()
         self.saa = pipeline.saa_stage(sequence)
         self.fusion = pipeline._fusion()
+        self.saa_fusion = pipeline._fusion() if self.saa is not None else None
         self.last_frame = 0  # horizontal frames <= this are done
         self.last_vertical = 0  # vertical frames <= this are in the aperture
 
@@ -219,8 +234,8 @@ class PipelineRun:
                     self.saa.flush()
                 with timer("saa_points"):
                     saa_cloud = self.saa.cloud()
-            output, nca, saa_cloud = self.pipeline._denoise(nca, saa_cloud, self.fusion, t,
-                                                            timer, number)
+            output, nca, saa_cloud = self.pipeline._denoise(nca, saa_cloud, self.fusion,
+                                                            self.saa_fusion, t, timer, number)
             self.last_frame = number
             yield PipelineFrame(number, t, output, nca, saa_cloud, timer.ms)
 
@@ -229,7 +244,9 @@ class PipelineRun:
         return {"last_frame": self.last_frame, "last_vertical": self.last_vertical,
                 "nca": self.accumulator.state_dict(),
                 "saa": self.saa.state_dict() if self.saa is not None else None,
-                "fusion": self.fusion.state_dict() if self.fusion is not None else None}
+                "fusion": self.fusion.state_dict() if self.fusion is not None else None,
+                "saa_fusion": (self.saa_fusion.state_dict() if self.saa_fusion is not None
+                               else None)}
 
     def load_state_dict(self, state: dict) -> None:
         self.accumulator.load_state_dict(state["nca"])
@@ -240,6 +257,8 @@ class PipelineRun:
             self.saa.load_state_dict(state["saa"])
         if self.fusion is not None:
             self.fusion.load_state_dict(state["fusion"])
+        if self.saa_fusion is not None and state.get("saa_fusion") is not None:
+            self.saa_fusion.load_state_dict(state["saa_fusion"])
         self.last_frame = int(state["last_frame"])
         self.last_vertical = int(state["last_vertical"])
 

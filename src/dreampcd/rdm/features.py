@@ -111,9 +111,12 @@ def saa_features(nca_xyz: np.ndarray, saa: PointCloud | None, radius: float) -> 
     return out
 
 
-def point_features(nca: PointCloud, saa: PointCloud | None, config: FeatureConfig) -> np.ndarray:
+def point_features(nca: PointCloud, saa: PointCloud | None, config: FeatureConfig,
+                   saa_rows: np.ndarray | None = None) -> np.ndarray:
     """float32 (N [+ M], len(config.names)) raw (un-normalised) features of every NCA point,
-    followed by the M SAA points when ``config.classify_saa`` (see the module docstring)."""
+    followed by the M SAA points when ``config.classify_saa`` (see the module docstring).
+    ``saa_rows`` (int indices into ``saa``): only those SAA points get rows, their evidence and
+    every NCA point's still taken from the whole SAA cloud."""
     base = nca_features(nca, config.doppler_residual)
     if not config.use_saa:
         return base
@@ -123,12 +126,13 @@ def point_features(nca: PointCloud, saa: PointCloud | None, config: FeatureConfi
     rows = np.concatenate([rows, np.zeros((len(rows), 2), np.float32)], axis=1)
     if saa is None or len(saa) == 0:
         return rows
-    m = len(saa)
-    saa_rows = np.concatenate([
-        saa.xyz.astype(np.float32), np.zeros((m, base.shape[1] - 3), np.float32),
-        saa_features(saa.xyz, saa, config.saa_radius),
-        np.ones((m, 1), np.float32), saa["intensity"].astype(np.float32).reshape(m, 1)], axis=1)
-    return np.concatenate([rows, saa_rows])
+    scored = saa if saa_rows is None else saa.select(np.asarray(saa_rows, np.int64))
+    m = len(scored)
+    return np.concatenate([rows, np.concatenate([
+        scored.xyz.astype(np.float32), np.zeros((m, base.shape[1] - 3), np.float32),
+        saa_features(scored.xyz, saa, config.saa_radius),
+        np.ones((m, 1), np.float32), scored["intensity"].astype(np.float32).reshape(m, 1)],
+        axis=1)])
 
 
 def centre_xy(features: np.ndarray) -> np.ndarray:

@@ -129,15 +129,18 @@ class Denoiser:
         return self.feature_config.classify_saa
 
     def predict_points(self, nca_cloud: PointCloud, saa_cloud: PointCloud | None = None,
-                       seed: int = 0, calibrated: bool = True
+                       seed: int = 0, calibrated: bool = True,
+                       saa_rows: np.ndarray | None = None
                        ) -> tuple[np.ndarray, np.ndarray | None]:
         """``(p_nca, p_saa)``: float32 clean probabilities of the NCA points (N,) and, when the
         model `classifies_saa` and an SAA cloud is given, of the SAA points (M,), else None.
-        Both come from one pass over the joint cloud (see `predict`)."""
+        Both come from one pass over the joint cloud (see `predict`). ``saa_rows`` (int
+        indices): score only those SAA points (p_saa in their order); the whole SAA cloud is
+        still every point's neighbourhood evidence."""
         if saa_cloud is not None and len(saa_cloud) and saa_cloud.frame != nca_cloud.frame:
             raise FormatError(f"NCA cloud is in frame {nca_cloud.frame!r}, SAA cloud in "
                                   f"{saa_cloud.frame!r}; move them into one frame first")
-        features = point_features(nca_cloud, saa_cloud, self.feature_config)
+        features = point_features(nca_cloud, saa_cloud, self.feature_config, saa_rows)
         p = predict_tiles(self.model, self.normalizer, features, self.tile_points,
                           self.passes, seed, self.device,
                           self.logit_offset if calibrated else 0.0)
