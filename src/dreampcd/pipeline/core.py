@@ -174,8 +174,8 @@ class DreamPCD:
             if fusion is not None:
                 with timer("fusion"):
                     probability = fusion.update(nca, probability, t)
-                    if saa_probability is not None:  # for the frames above the budget;
-                        # below it the output uses this frame's unfused SAA scores
+                    if budget and saa_probability is not None:  # for frames above the
+                        # budget; below it the output uses this frame's unfused SAA scores
                         saa_fusion.update(saa.xyz, saa_probability, t)
         nca = nca.with_attributes(probability=probability)
         if saa_probability is not None:
