@@ -1,6 +1,7 @@
 """Per-frame latency of each stage of the causal DREAM-PCD pipeline, and of the whole.
 
     python benchmarks/pipeline.py [--sequence DIR] [--seconds 3] [--threads 2] [--device cpu]
+        [--saa-voxel 0.1] [--saa-range 3]
 
 Without ``--sequence`` a ``room`` sequence is simulated once into ``out/bench-pipeline`` (reused
 on later runs). Prints, per horizontal-radar frame (10 frames/s), the median time of the
@@ -8,7 +9,8 @@ single-frame cloud, NCA, RDM and fusion and their sum (floor: 100 ms), with the 
 and with the benchmark's more sensitive one (`BENCHMARK_CFAR_PFA`), the bare range + Doppler
 FFTs of the same cube as the plain reference and the ratio; and, separately, the SAA cost: the
 per-vertical-frame update (range compression + resampling + back-projection of its aperture
-positions, amortised over the frames of one horizontal period) and the image -> points step.
+positions, amortised over the frames of one horizontal period) and the image -> points step,
+on the grid of ``--saa-voxel`` voxels within ``--saa-range`` of the path (the benchmark's: 8).
 At the NCA cap (20,000 points) also with a network that scores 2,000 SAA points every frame.
 """
 
@@ -40,6 +42,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--saa-voxel", type=float, default=0.1)
+    parser.add_argument("--saa-range", type=float, default=PipelineConfig().saa_max_range_m)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -77,7 +80,7 @@ def main() -> None:
 
     # SAA: per vertical frame, amortised over one horizontal period, and image -> points
     with_saa = DreamPCD(PipelineConfig(device=args.device, saa_voxel_m=args.saa_voxel,
-                                       weights=weights))
+                                       saa_max_range_m=args.saa_range, weights=weights))
     saa = with_saa.saa_stage(seq)
     if saa is None:
         print("  (no vertical radar: SAA not measured)")

@@ -6,11 +6,13 @@
 # 1. the full benchmark: simulate the full sets (fixed seeds, 8 s sequences, 6 training and 9
 #    test; dreampcd.evaluation.sequences), train the baselines and the RDM network on the
 #    training sequences, run every method and ablation -> $WORK/report (132 min on a 2-core
-#    CPU on 2026-12-17, the sweep beside it for 70 of them; about 90 alone);
+#    CPU on 2026-12-17 with the SAA reach of 4 m then, the sweep beside it for 70 of them;
+#    the 8 m run of that day reused its baseline models and results, docs/evaluation.md);
 # 2. the decision-setting sweep on the training sequences only (docs/evaluation.md,
-#    "Decision settings": the table of the network with SAA dropout; add --pfa 1e-3,1e-2,3e-2
-#    for a detector sweep) -> printed table (over 45 min per CFAR setting since it runs the
-#    benchmark's pipeline on the held-out sequences; not yet timed to the end).
+#    "Decision settings": SAA reach and clean threshold; add --pfa 1e-3,1e-2,3e-2 for a
+#    detector sweep) -> printed table (about 45 min per setting beside other jobs on
+#    2026-12-17: 25-27 min of inputs and training, the rest the benchmark's pipeline on the two
+#    held-out sequences).
 # Every step resumes: rerunning skips finished sequences, models and per-(method, sequence)
 # results. `dreampcd benchmark --quick --simulate DIR --out DIR2` is the smoke version
 # (4 min 35 s on this 2-core machine, idle, 2026-12-14).
@@ -20,4 +22,5 @@ DREAMPCD=${DREAMPCD:-.venv/bin/dreampcd}
 
 $DREAMPCD benchmark --simulate "$WORK/sequences" --out "$WORK/report" --quiet
 
-.venv/bin/python scripts/sweep_decisions.py "$WORK/sequences" --saa 0.01 --work "$WORK/sweep"
+.venv/bin/python scripts/sweep_decisions.py "$WORK/sequences" --saa 0.01 --saa-range 4,8 \
+    --thresholds 0.25,0.3,0.35,0.4,0.45 --work "$WORK/sweep"

@@ -1,8 +1,9 @@
 """Choose the benchmark's decision settings on its TRAINING sequences only (never on test ones).
 
 For every CFAR false-alarm probability of the single-frame clouds (``--pfa``;
-`PointCloudOptions.cfar_pfa`) and SAA threshold (fraction of the image maximum;
-`PipelineConfig.saa_threshold`), with the benchmark's other pipeline settings: the RDM network
+`PointCloudOptions.cfar_pfa`), SAA threshold (fraction of the image maximum;
+`PipelineConfig.saa_threshold`) and SAA reach (``--saa-range``, m;
+`PipelineConfig.saa_max_range_m`), with the benchmark's other pipeline settings: the RDM network
 is trained exactly as the benchmark trains it (`fit_rdm`, on the pipeline's inputs without RDM,
 `dreampcd.pipeline.labelled_network_inputs`) on four of the six training sequences of the full
 benchmark, three fitted and the last validating. The other two, train_room_101 and
@@ -15,7 +16,8 @@ the network at each decision threshold, its SAA points chosen by the network
 the network's input and of the output (data without a vertical radar).
 
     python scripts/sweep_decisions.py SEQUENCES_DIR [--pfa 1e-3,1e-2,3e-2]
-        [--saa 0.35,0.05,0.01] [--thresholds 0.3,0.35,0.4,0.5] [--frames N] [--work DIR]
+        [--saa 0.35,0.05,0.01] [--saa-range 4,8] [--thresholds 0.3,0.35,0.4,0.5] [--frames N]
+        [--work DIR]
 
 SEQUENCES_DIR holds the full benchmark's sequences (``scripts/run_benchmark.sh`` makes them).
 The figures of docs/evaluation.md ("Decision settings") come from these options (``--pfa``
@@ -50,6 +52,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sequences", type=Path)
     parser.add_argument("--saa", default="0.35,0.05,0.01")
+    parser.add_argument("--saa-range", default=None, help="SAA reaches to try, m (comma list; "
+                        "default: the benchmark's)")
     parser.add_argument("--pfa", default=None, help="CFAR false-alarm probabilities to try "
                         "(comma list; default: the benchmark's)")
     parser.add_argument("--thresholds", default="0.3,0.35,0.4,0.5")
@@ -62,16 +66,20 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     settings = BenchmarkSettings.default(quick=False)
     thresholds = [float(t) for t in args.thresholds.split(",")]
-    print("| CFAR pfa | SAA threshold | rule | CD (m²) | F@0.2 | precision | recall | points |")
-    print("|---|---|---|---:|---:|---:|---:|---:|")
+    print("| CFAR pfa | SAA threshold | SAA reach (m) | rule | CD (m²) | F@0.2 | precision "
+          "| recall | points |")
+    print("|---|---|---|---|---:|---:|---:|---:|---:|")
     base = settings.pipeline
     pfas = ([float(p) for p in args.pfa.split(",")] if args.pfa
             else [base.point_cloud.cfar_pfa])
-    for pfa, saa_threshold in ((p, float(s)) for p in pfas for s in args.saa.split(",")):
+    reaches = ([float(r) for r in args.saa_range.split(",")] if args.saa_range
+               else [base.saa_max_range_m])
+    for pfa, saa_threshold, reach in ((p, float(s), r) for p in pfas
+                                      for s in args.saa.split(",") for r in reaches):
         config = base.model_copy(update={
-            "saa_threshold": saa_threshold,
+            "saa_threshold": saa_threshold, "saa_max_range_m": reach,
             "point_cloud": base.point_cloud.model_copy(update={"cfar_pfa": pfa})})
-        path = args.work / f"rdm_pfa{pfa:g}_saa{saa_threshold:g}.pt"
+        path = args.work / f"rdm_pfa{pfa:g}_saa{saa_threshold:g}_reach{reach:g}.pt"
         trained = path.is_file()
         if not trained:
             clouds = {name: labelled_network_inputs(Sequence(args.sequences / name), config)
@@ -106,7 +114,7 @@ def main() -> None:
         for label, scored in rows.items():
             def mean(key, scored=scored):
                 return np.nanmean([np.nan if r[key] is None else r[key] for r in scored])
-            print(f"| {pfa:g} | {saa_threshold:g} | {label} | {mean('cd'):.3f} "
+            print(f"| {pfa:g} | {saa_threshold:g} | {reach:g} | {label} | {mean('cd'):.3f} "
                   f"| {mean('fscore@0.2'):.3f} | {mean('precision@0.2'):.2f} "
                   f"| {mean('recall@0.2'):.3f} | {mean('n_output'):.0f} |", flush=True)
 

@@ -826,7 +826,7 @@ def benchmark(
                       "skips finished results).")] = Path("benchmark_report"),
     quick: Annotated[bool, typer.Option(
         "--quick", help="Quick settings: 3 scored frames + the last, EMD on 1024 points, "
-                        "shorter training, SAA within 3 m (4 m otherwise).")] = False,
+                        "shorter training, SAA within 3 m (8 m otherwise).")] = False,
     weights: Annotated[Path | None, typer.Option(
         "--weights", help="RDM checkpoint for DREAM-PCD (default: a network trained on the "
         "training sequences, like every learned baseline).")

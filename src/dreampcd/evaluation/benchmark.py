@@ -37,7 +37,7 @@ OUTDOOR_SCENES = ("parking",)
 # clouds (a sensitive detector: the network sorts the points); the clean-probability threshold
 BENCHMARK_SAA_THRESHOLD = 0.01
 BENCHMARK_CFAR_PFA = 3e-2
-BENCHMARK_RDM_THRESHOLD = 0.4
+BENCHMARK_RDM_THRESHOLD = 0.3
 
 
 def open_sequence(path: str | os.PathLike):
@@ -103,10 +103,10 @@ class BenchmarkSettings:
     def default(cls, quick: bool = False, weights: str | os.PathLike | None = None,
                 seed: int = 0) -> BenchmarkSettings:
         """The benchmark's settings; full: 9 scored frames + the last, EMD on 2048 points, SAA
-        within 4 m of the vertical radar's path; ``quick``: 3 + the last, 1024 points, shorter
+        within 8 m of the vertical radar's path; ``quick``: 3 + the last, 1024 points, shorter
         training, 3 m. SAA: 0.1 m voxels and every voxel above 1 % of the image maximum;
         single-frame CFAR at a false-alarm probability of 3e-2; clean-probability threshold
-        0.4 (the network, or outlier removal without RDM, decides which points to keep); the
+        0.3 (the network, or outlier removal without RDM, decides which points to keep); the
         network scores every point every frame (``rdm_points_per_frame`` 0: the benchmark
         measures the method, not the CPU real-time budget; see docs/evaluation.md).
         ``weights`` None: the RDM network is trained on the training sequences
@@ -117,7 +117,7 @@ class BenchmarkSettings:
         protocol = Protocol(n_frames=3 if quick else 9, emd_points=1024 if quick else 2048,
                             seed=seed)
         training = TrainingSettings.quick(seed) if quick else TrainingSettings(seed)
-        pipeline = PipelineConfig(saa_voxel_m=0.1, saa_max_range_m=3.0 if quick else 4.0,
+        pipeline = PipelineConfig(saa_voxel_m=0.1, saa_max_range_m=3.0 if quick else 8.0,
                                   saa_threshold=BENCHMARK_SAA_THRESHOLD,
                                   point_cloud=PointCloudOptions(cfar_pfa=BENCHMARK_CFAR_PFA),
                                   rdm_threshold=BENCHMARK_RDM_THRESHOLD,
