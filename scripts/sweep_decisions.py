@@ -21,8 +21,9 @@ the network's input and of the output (data without a vertical radar).
 
 SEQUENCES_DIR holds the full benchmark's sequences (``scripts/run_benchmark.sh`` makes them).
 The figures of docs/evaluation.md ("Decision settings") come from these options (``--pfa``
-defaults to the benchmark's); over 45 min per setting on a 2-core CPU since the held-out
-sequences go through the benchmark's pipeline (every point scored; not yet timed to the end).
+and ``--saa-range`` default to the benchmark's); about 45 min per setting on a 2-core CPU beside
+other jobs (2026-12-17): 25-27 min to make the inputs and train, the rest the benchmark's
+pipeline on the two held-out sequences.
 The trained networks are kept in ``--work`` and reused by a rerun, which
 then only reruns the held-out sequences.
 """
