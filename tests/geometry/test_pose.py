@@ -69,3 +69,22 @@ def test_trajectory_files_roundtrip(tmp_path):
     (tmp_path / "timestamp.txt").write_text("# h\n0.0\n# t\n")
     with pytest.raises(FormatError, match="11 poses but"):
         read_radareyes_poses(tmp_path / "pose.txt")
+
+
+def test_equality_compares_the_transforms():
+    a = Pose.from_xyz_quat([1.0, 2.0, 3.0], [0.0, 0.0, 0.0, 1.0])
+    assert a == Pose.from_xyz_quat([1.0, 2.0, 3.0], [0.0, 0.0, 0.0, -1.0])  # -q: same rotation
+    assert a != Pose.from_xyz_quat([1.0, 2.0, 3.5], [0.0, 0.0, 0.0, 1.0])
+    assert a != Pose.from_xyz_quat([1.0, 2.0, 3.0], [0.0, 0.0, 1.0, 0.0])
+    assert Pose.identity() == Pose.identity() and a != "pose"
+
+
+def test_trajectory_equality_compares_the_samples():
+    rot = Rotation.from_euler("z", [[0.0], [0.5], [1.0]])
+    t = Trajectory(np.arange(3.0), np.zeros((3, 3)), rot)
+    assert t == Trajectory(np.arange(3.0), np.zeros((3, 3)), rot[[0, 1, 2]])
+    assert t != Trajectory(np.arange(3.0), np.ones((3, 3)), rot)  # was: ValueError (ambiguous)
+    assert t != Trajectory(np.arange(3.0) + 1, np.zeros((3, 3)), rot)
+    assert t != Trajectory(np.arange(3.0), np.zeros((3, 3)), rot, name="other")
+    mount = Pose.from_xyz_quat([0.1, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0])
+    assert t.compose(mount) == t.compose(mount) and t.compose(mount) != t

@@ -35,7 +35,13 @@ def _check_quaternions(quat_xyzw: np.ndarray, where: str) -> np.ndarray:
     return q
 
 
-@dataclass(frozen=True)
+def _same_rotations(a: Rotation, b: Rotation) -> bool:
+    """Exactly the same rotation(s): equal quaternions up to sign (q and -q are one rotation)."""
+    return a.single == b.single and np.array_equal(a.as_quat(canonical=True),
+                                                   b.as_quat(canonical=True))
+
+
+@dataclass(frozen=True, eq=False)
 class Pose:
     """A rigid transform (or a batch of them) from a child frame into a parent frame.
 
@@ -54,6 +60,15 @@ class Pose:
         if not np.all(np.isfinite(t)):
             raise GeometryError(f"Pose translation has non-finite values: {t}")
         object.__setattr__(self, "translation", t)
+
+    def __eq__(self, other: object) -> bool:
+        """Exactly the same transform(s) (rotation matrices and translations)."""
+        if not isinstance(other, Pose):
+            return NotImplemented
+        return (_same_rotations(self.rotation, other.rotation)
+                and np.array_equal(self.translation, other.translation))
+
+    __hash__ = None  # mutable arrays inside
 
     @classmethod
     def identity(cls) -> Pose:
@@ -115,7 +130,7 @@ class Pose:
         return out.astype(dtype, copy=False).reshape(p.shape)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Trajectory:
     """Poses of one frame in a fixed parent frame at strictly increasing times.
 
@@ -130,8 +145,8 @@ class Trajectory:
     positions: np.ndarray
     rotations: Rotation
     name: str = "trajectory"
-    base: Trajectory | None = field(default=None, repr=False, compare=False)
-    extrinsic: Pose | None = field(default=None, repr=False, compare=False)
+    base: Trajectory | None = field(default=None, repr=False)
+    extrinsic: Pose | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         t = np.asarray(self.times, np.float64).reshape(-1)
@@ -157,6 +172,17 @@ class Trajectory:
             )
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "positions", p)
+
+    def __eq__(self, other: object) -> bool:
+        """The same samples and name, mounted the same way (``base`` and ``extrinsic``)."""
+        if not isinstance(other, Trajectory):
+            return NotImplemented
+        return (self.name == other.name and np.array_equal(self.times, other.times)
+                and np.array_equal(self.positions, other.positions)
+                and _same_rotations(self.rotations, other.rotations)
+                and self.base == other.base and self.extrinsic == other.extrinsic)
+
+    __hash__ = None  # mutable arrays inside
 
     @classmethod
     def from_xyz_quat(cls, times: np.ndarray, xyz: np.ndarray, quat_xyzw: np.ndarray,
