@@ -42,6 +42,21 @@ def _fail(exc: Exception) -> None:
     raise typer.Exit(code=2)
 
 
+THREADS_HELP = ("Torch CPU threads (default: torch's choice, all cores; use 1 per job when "
+                "several jobs share the machine).")
+
+
+def _set_threads(threads: int | None) -> None:
+    """``torch.set_num_threads(threads)`` (nothing for None); refuses a count below 1."""
+    if threads is None:
+        return
+    if threads < 1:
+        raise typer.BadParameter("--threads must be >= 1")
+    import torch
+
+    torch.set_num_threads(threads)
+
+
 def _radar_config(config: Path | None, preset: str | None):
     from dreampcd.radar import load_config
 
@@ -390,9 +405,7 @@ def saa(
         "--compile", help="Fuse the back-projection kernel with torch.compile (about 1.6x "
                           "faster on CPU after a one-off compilation of ~12 s, 2 s cached).")
     ] = False,
-    threads: Annotated[int | None, typer.Option(
-        "--threads", help="Torch CPU threads (default: torch's choice; use 1 on a machine "
-                          "shared with other jobs).")] = None,
+    threads: Annotated[int | None, typer.Option("--threads", help=THREADS_HELP)] = None,
     out: Annotated[Path | None, typer.Option(
         "--out", help="Folder that receives ele_coherent_accumulated/ (default: the sequence "
                       "folder).")] = None,
@@ -436,12 +449,7 @@ def saa(
         from dreampcd.saa.sequence import SAAOptions, saa_sequence
 
         grid_bounds = VoxelGrid.parse_bounds(bounds, voxel).bounds if bounds else None
-        if threads is not None:
-            import torch
-
-            if threads < 1:
-                raise typer.BadParameter("--threads must be >= 1")
-            torch.set_num_threads(threads)
+        _set_threads(threads)
         opts = SAAOptions(
             voxel_size=voxel, bounds=grid_bounds, oversample=oversample, step_m=step,
             fov=FieldOfView(fov_azimuth, fov_elevation, 0.1, max_range),
@@ -754,6 +762,7 @@ def reconstruct(
     )] = None,
     device: Annotated[str | None, typer.Option(
         "--device", help="Torch device for SAA and RDM: cpu or cuda.")] = None,
+    threads: Annotated[int | None, typer.Option("--threads", help=THREADS_HELP)] = None,
     overwrite: Annotated[bool, typer.Option(
         "--overwrite", help="Start again instead of resuming a folder made with other "
                             "settings.")] = False,
@@ -766,6 +775,7 @@ def reconstruct(
     try:
         from dreampcd.pipeline import PipelineConfig, reconstruct_sequence
 
+        _set_threads(threads)
         base = PipelineConfig.from_yaml(config) if config else PipelineConfig()
         update = {}
         if without:
@@ -843,6 +853,7 @@ def benchmark(
                            "the small set) into this folder and use them when --train/--test "
                            "are not given.")] = None,
     seed: Annotated[int, typer.Option("--seed", help="Seed of training and subsampling.")] = 0,
+    threads: Annotated[int | None, typer.Option("--threads", help=THREADS_HELP)] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bars.")] = False,
 ) -> None:
     """Evaluate every method and ablation against the LiDAR map: Tables I and II (Markdown +
@@ -852,6 +863,7 @@ def benchmark(
     try:
         from dreampcd.evaluation.command import benchmark_command
 
+        _set_threads(threads)
         report = benchmark_command(train or [], test or [], out, quick=quick, weights=weights,
                                    groups=group or [], methods=methods, simulate=simulate,
                                    seed=seed, progress=not quiet, log=console.print)

@@ -119,7 +119,19 @@ def test_command_quick_like(tiny_sequences, tmp_path, monkeypatch):
     assert result.exit_code != 0 and "missing.pt" in result.output
     result = CliRunner().invoke(app, [
         "benchmark", "--train", str(train), "--test", str(test), "--out", str(out), "--quick",
-        "--quiet", "--methods", "traditional,dreampcd-without-rdm"])
+        "--quiet", "--methods", "traditional", "--threads", "0"])
+    assert result.exit_code != 0 and "--threads must be >= 1" in result.output
+    import torch
+
+    threads = torch.get_num_threads()
+    try:
+        result = CliRunner().invoke(app, [
+            "benchmark", "--train", str(train), "--test", str(test), "--out", str(out),
+            "--quick", "--quiet", "--methods", "traditional,dreampcd-without-rdm",
+            "--threads", str(threads + 1)])
+        assert torch.get_num_threads() == threads + 1
+    finally:
+        torch.set_num_threads(threads)
     assert result.exit_code == 0, result.output
     assert "report.md" in result.output
     text = (out / "table1.md").read_text()
