@@ -10,7 +10,8 @@ and with the benchmark's more sensitive one (`BENCHMARK_CFAR_PFA`), the bare ran
 FFTs of the same cube as the plain reference and the ratio; and, separately, the SAA cost: the
 per-vertical-frame update (range compression + resampling + back-projection of its aperture
 positions, amortised over the frames of one horizontal period) and the image -> points step,
-on the grid of ``--saa-voxel`` voxels within ``--saa-range`` of the path (the benchmark's: 8).
+on the grid of ``--saa-voxel`` voxels within ``--saa-range`` of the path (default: the pipeline's;
+the full benchmark's reach is ``BenchmarkSettings.default().pipeline.saa_max_range_m``).
 At the NCA cap (20,000 points) also with a network that scores 2,000 SAA points every frame.
 """
 
