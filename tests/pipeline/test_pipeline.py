@@ -307,3 +307,16 @@ def test_doppler_residual_of_simulated_static_reflectors(reflector_sequence):
     bin_m_s = reflector_sequence.radar_config("1843_azi").velocity_resolution_m_s
     assert np.all(np.abs(on_target["doppler"]) >= 2 * bin_m_s)
     assert np.all(np.abs(on_target["doppler_residual"]) <= bin_m_s)
+
+
+def test_every_nca_point_keeps_where_it_was_seen_from(reflector_sequence):
+    frames = list(DreamPCD(PipelineConfig(without=("saa", "rdm"))).run(reflector_sequence))
+    nca = frames[-1].nca
+    trajectory = reflector_sequence.sensor_trajectory("1843_azi")
+    for frame in frames[::3]:
+        rows = nca["frame"] == frame.frame_number
+        seen_from = np.asarray(trajectory.at(frame.time_s, clamp=True).translation).reshape(3)
+        for i, axis in enumerate("xyz"):
+            np.testing.assert_allclose(nca[f"origin_{axis}"][rows], seen_from[i], atol=1e-5)
+    # the radar moves: the points of each frame were seen from their own place
+    assert len(np.unique(nca["origin_x"])) == len(np.unique(nca["frame"])) > 1

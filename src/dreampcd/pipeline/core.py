@@ -4,7 +4,8 @@ For every frame ``t`` of the horizontal radar, in time order:
 
 1. its single-frame cloud (`dreampcd.dsp.single_frame_point_cloud`) is moved to the world with
    the radar pose at the frame time and pushed into the `NonCoherentAccumulator` (or, without
-   NCA, used alone);
+   NCA, used alone); every point keeps where it was seen from (``origin_x, origin_y,
+   origin_z``: the radar's world position at its frame);
 2. every vertical-radar frame that started at or before ``t`` is pushed into the synthetic
    aperture (`SyntheticApertureStage`), and the image so far is thresholded into the SAA cloud;
 3. the RDM network gives every accumulated NCA point a clean probability, using the SAA cloud as
@@ -39,6 +40,7 @@ from dreampcd.nca.doppler import with_doppler_residual
 from dreampcd.pipeline.config import PipelineConfig
 from dreampcd.pipeline.outliers import statistical_outlier_mask
 from dreampcd.pointcloud import PointCloud
+from dreampcd.rdm.features import ORIGIN_ATTRIBUTES
 from dreampcd.saa import SyntheticApertureStage, VoxelGrid, default_saa_bounds
 
 SOURCE_NCA = 0.0
@@ -222,7 +224,8 @@ class PipelineRun:
                     single_frame_point_cloud(cube, self.radar, cfg.point_cloud),
                     self.trajectory, t)
             with timer("nca"):
-                self.accumulator.push(frame_cloud, self.trajectory.at(t, clamp=True), t, number)
+                pose = self.trajectory.at(t, clamp=True)
+                self.accumulator.push(_with_origin(frame_cloud, pose), pose, t, number)
                 nca = self.accumulator.cloud()
             saa_cloud = None
             if self.saa is not None:
@@ -261,6 +264,14 @@ class PipelineRun:
             self.saa_fusion.load_state_dict(state["saa_fusion"])
         self.last_frame = int(state["last_frame"])
         self.last_vertical = int(state["last_vertical"])
+
+
+def _with_origin(cloud: PointCloud, pose) -> PointCloud:
+    """``cloud`` with the world position of the radar (``pose.translation``) as its attributes
+    ``origin_x, origin_y, origin_z`` (m): where each accumulated point was seen from."""
+    origin = np.asarray(pose.translation, np.float32).reshape(3)
+    return cloud.with_attributes(**{name: np.full(len(cloud), v, np.float32)
+                                    for name, v in zip(ORIGIN_ATTRIBUTES, origin, strict=True)})
 
 
 def output_cloud(nca: PointCloud, saa: PointCloud | None, threshold: float, saa_points: str,
