@@ -853,6 +853,10 @@ def benchmark(
                            "the small set) into this folder and use them when --train/--test "
                            "are not given.")] = None,
     seed: Annotated[int, typer.Option("--seed", help="Seed of training and subsampling.")] = 0,
+    reuse: Annotated[Path | None, typer.Option(
+        "--reuse", help="Another report folder: copy its trained models and results that were "
+                        "made with the same settings as far as they depend on them (same "
+                        "sequences and code assumed), and run only the rest.")] = None,
     threads: Annotated[int | None, typer.Option("--threads", help=THREADS_HELP)] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bars.")] = False,
 ) -> None:
@@ -866,7 +870,8 @@ def benchmark(
         _set_threads(threads)
         report = benchmark_command(train or [], test or [], out, quick=quick, weights=weights,
                                    groups=group or [], methods=methods, simulate=simulate,
-                                   seed=seed, progress=not quiet, log=console.print)
+                                   seed=seed, progress=not quiet, log=console.print,
+                                   reuse=reuse)
     except DreamPCDError as exc:
         _fail(exc)
     console.print(f"{report.out}: {len(report.results)} results ({report.skipped} reused), "

@@ -9,11 +9,13 @@ from typer.testing import CliRunner
 from dreampcd.cli import app
 from dreampcd.errors import ConfigError
 from dreampcd.evaluation.benchmark import (
+    RESULT_DEPENDS,
     BenchmarkSettings,
     open_sequence,
     run_benchmark,
     sequence_group,
 )
+from dreampcd.evaluation.methods import METHODS
 from dreampcd.evaluation.tables import read_csv
 from dreampcd.evaluation.training import TrainingSettings
 from dreampcd.rdm.train import resume_path
@@ -91,8 +93,43 @@ def test_benchmark_end_to_end_and_resume(tiny_sequences, tmp_path):
     # other settings in the same folder are refused
     other = _settings(["traditional"])
     other.protocol = other.protocol.__class__(n_frames=2, emd_points=128)
-    with pytest.raises(ConfigError, match="other settings"):
+    with pytest.raises(ConfigError, match="other settings.*protocol"):
         run_benchmark([train], [test], out, other, progress=False, log=lambda *a: None)
+    with pytest.raises(ConfigError, match="other settings.*train"):  # other training data
+        run_benchmark([test], [test], out, _settings(["traditional"]), progress=False,
+                      log=lambda *a: None)
+
+    # --reuse: another pipeline setting copies every model and every result that does not
+    # depend on the pipeline, and runs only the rest
+    assert set(RESULT_DEPENDS) == set(METHODS)
+    changed = _settings(methods)
+    changed.pipeline = changed.pipeline.model_copy(update={"rdm_threshold": 0.45})
+    logs = []
+    fourth = run_benchmark([train], [test], tmp_path / "changed", changed,
+                           {test.name: "indoor"}, progress=False, log=logs.append,
+                           denoiser=_untrained_denoiser(), reuse=out)
+    assert fourth.skipped == len(methods) - 1  # every method but DREAM-PCD
+    assert any("reused" in line for line in logs)
+    copy = tmp_path / "changed"
+    for name in ("results/" + test.name + "/traditional.json", "models/rpdnet.pt"):
+        assert (copy / name).read_bytes() == (out / name).read_bytes()
+    assert (copy / "results" / test.name / "dreampcd.last.npy").is_file()
+    # other training sequences: only what needs no training is reused
+    fifth = run_benchmark([test], [test], tmp_path / "other-train",
+                          _settings(["traditional", "rpdnet"]), {test.name: "indoor"},
+                          progress=False, log=lambda *a: None, reuse=out)
+    retrained = tmp_path / "other-train" / "models" / "rpdnet.pt"
+    assert fifth.skipped == 1 and retrained.read_bytes() != (out / "models" / "rpdnet.pt"
+                                                             ).read_bytes()
+    # a settings file written before the training names were recorded is still accepted
+    recorded = json.loads((out / "settings.json").read_text())
+    (out / "settings.json").write_text(json.dumps(
+        {k: v for k, v in recorded.items() if k not in ("train", "rdm_features")}))
+    run_benchmark([train], [test], out, _settings(["traditional"]), progress=False,
+                  log=lambda *a: None)
+    with pytest.raises(ConfigError, match="no settings.json"):
+        run_benchmark([train], [test], tmp_path / "x", _settings(["traditional"]),
+                      progress=False, log=lambda *a: None, reuse=tmp_path / "nowhere")
     # a subset of the methods is accepted and reuses the results
     subset = run_benchmark([train], [test], out, _settings(["traditional"]), progress=False,
                            log=lambda *a: None)

@@ -3,7 +3,8 @@ write Tables I and II (Markdown + CSV), the BEV table, error CDF and BEV figures
 
 Report folder layout (all files written atomically; a rerun skips what is done):
 
-    settings.json                    the settings; a rerun with other settings is refused
+    settings.json                    the settings and the training sequences' names; a rerun
+                                     with others is refused
     models/{rpdnet,millipcd,radarhd,rdm}.pt   (rdm.pt: without --weights)
     results/<sequence>/<method>.json per-frame metrics of one method on one sequence
     results/<sequence>/<method>.last.npy  float32 (N, 3) world cloud at the last scored frame
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -126,9 +128,12 @@ class BenchmarkSettings:
         return cls(protocol, training, pipeline)
 
     def to_dict(self) -> dict:
+        from dreampcd.evaluation.training import benchmark_rdm_features
+
         return {"protocol": self.protocol.to_dict(), "training": self.training.to_dict(),
                 "pipeline": json.loads(self.pipeline.model_dump_json()),
                 "rdm_weights_sha256": _weights_digest(self.pipeline.weights),
+                "rdm_features": benchmark_rdm_features().to_dict(),
                 "methods": list(self.methods)}
 
 
@@ -156,17 +161,72 @@ class BenchmarkReport:
     skipped: int = 0
 
 
+# What each method's results depend on (keys of the settings dict), and each trained model:
+# a result or model of another report is reused (``reuse``) only when all of them are equal
+_TRAINED = ("protocol", "train", "training")
+_NETWORK = ("train", "training", "pipeline", "rdm_features")
+RESULT_DEPENDS = {
+    "traditional": ("protocol",), "music": ("protocol",),
+    "rpdnet": _TRAINED, "millipcd": _TRAINED, "radarhd": _TRAINED,
+    "dreampcd-without-rdm": ("protocol", "pipeline"),
+    **{m: ("protocol", *_NETWORK, "rdm_weights_sha256")
+       for m in ("dreampcd", "dreampcd-without-nca", "dreampcd-without-saa")},
+}
+MODEL_DEPENDS = {"rpdnet": _TRAINED[1:], "millipcd": _TRAINED[1:], "radarhd": _TRAINED[1:],
+                 "rdm": _NETWORK}
+
+
 def _check_settings(out: Path, settings: dict) -> None:
+    """Write ``settings.json``, or refuse a folder made with other settings. The method list
+    changes no result (a rerun may add or leave out methods); a key that an older file lacks
+    (``train`` and ``rdm_features`` are recorded since 2026-12-17) is not compared."""
     path = out / "settings.json"
     if path.is_file():
         old = json.loads(path.read_text())
-        # the method list does not change any result: a rerun may add or leave out methods
-        if {k: v for k, v in old.items() if k != "methods"} != \
-                {k: v for k, v in settings.items() if k != "methods"}:
-            raise ConfigError(f"{out} holds benchmark results made with other settings ({path});"
-                              " use another --out folder")
+        differ = sorted(k for k in settings if k != "methods" and k in old
+                        and old[k] != settings[k])
+        differ += sorted(k for k in old if k != "methods" and k not in settings)
+        if differ:
+            raise ConfigError(f"{out} holds benchmark results made with other settings ({path}: "
+                              f"{', '.join(differ)}); use another --out folder")
     else:
         atomic_write_text(path, json.dumps(settings, indent=1, sort_keys=True) + "\n")
+
+
+def reuse_results(source: str | os.PathLike, out: Path, settings: dict, names: list[str],
+                  methods: tuple[str, ...]) -> int:
+    """Copy into ``out`` the trained models and the results (of the test sequences ``names``)
+    of report folder ``source`` that were made with the same settings as far as they depend on
+    them (`RESULT_DEPENDS`, `MODEL_DEPENDS`; a key ``source`` did not record counts as
+    different); returns the number of files copied. Nothing in ``out`` is overwritten. The
+    results are taken to come from the same sequences (by folder name) and code."""
+    source = Path(source)
+    path = source / "settings.json"
+    if not path.is_file():
+        raise ConfigError(f"--reuse {source}: no settings.json; not a benchmark report folder")
+    old = json.loads(path.read_text())
+
+    def same(keys) -> bool:
+        return all(k in old and old[k] == settings[k] for k in keys)
+
+    pairs = [(source / "models" / f"{kind}.pt", out / "models" / f"{kind}.pt")
+             for kind, keys in MODEL_DEPENDS.items() if same(keys)]
+    for name in names:
+        for method in methods:
+            if same(RESULT_DEPENDS[method]):
+                src = source / "results" / name / f"{method}.json"
+                # the cloud first: a result file never exists without its cloud
+                pairs += [(src.with_suffix(".last.npy"),
+                           out / "results" / name / f"{method}.last.npy"),
+                          (src, out / "results" / name / f"{method}.json")]
+    copied = 0
+    for src, dst in pairs:
+        if src.is_file() and not dst.exists():
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(dst) as tmp:
+                shutil.copyfile(src, tmp)
+            copied += 1
+    return copied
 
 
 def _denoiser(settings: BenchmarkSettings, train_seqs: list, models: Path, progress: bool,
@@ -185,24 +245,31 @@ def _denoiser(settings: BenchmarkSettings, train_seqs: list, models: Path, progr
 def run_benchmark(train: list[str | os.PathLike], test: list[str | os.PathLike],
                   out: str | os.PathLike, settings: BenchmarkSettings | None = None,
                   groups: dict[str, str] | None = None, progress: bool = True,
-                  log=print, denoiser=None) -> BenchmarkReport:
+                  log=print, denoiser=None, reuse: str | os.PathLike | None = None
+                  ) -> BenchmarkReport:
     """Train, run and score every method in ``settings.methods`` on the ``test`` sequences and
     write the report under ``out``. ``groups`` maps a test sequence's folder name to its
     column group, overriding `sequence_group`. ``denoiser``: an `dreampcd.rdm.Denoiser` to use
-    instead of loading ``settings.pipeline.weights`` (or training one, `train_rdm`)."""
+    instead of loading ``settings.pipeline.weights`` (or training one, `train_rdm`).
+    ``reuse``: another report folder whose models and results made with the same settings
+    are copied first (`reuse_results`), so that only what the changed settings touch runs."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     settings = settings or BenchmarkSettings.default()
     if settings.pipeline is None:
         settings = BenchmarkSettings.default()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    _check_settings(out, settings.to_dict())
     train_seqs = [open_sequence(p) for p in train]
     test_seqs = [open_sequence(p) for p in test]
     names = [Path(s.path).name for s in test_seqs]
     if len(set(names)) != len(names):
         raise ConfigError(f"test sequences must have distinct folder names, got {names}")
+    record = {**settings.to_dict(), "train": [Path(s.path).name for s in train_seqs]}
+    out.mkdir(parents=True, exist_ok=True)
+    _check_settings(out, record)
+    if reuse is not None:
+        log(f"reused {reuse_results(reuse, out, record, names, settings.methods)} files of "
+            f"{reuse}")
     train_kinds = {k for s in train_seqs if (k := scene_kind(s))}
     protocol = settings.protocol
     sensor = protocol.sensor

@@ -36,7 +36,7 @@ def benchmark_command(train: list[Path], test: list[Path], out: str | os.PathLik
                       quick: bool = False, weights: Path | None = None,
                       groups: list[str] | None = None, methods: str | None = None,
                       simulate: Path | None = None, seed: int = 0, progress: bool = True,
-                      log=print) -> BenchmarkReport:
+                      log=print, reuse: Path | None = None) -> BenchmarkReport:
     """Resolve the command's options and run `run_benchmark`. With ``simulate`` and no
     ``train``/``test``, the benchmark sets of `make_benchmark_sequences` are simulated (or
     reused) in that folder first."""
@@ -52,4 +52,5 @@ def benchmark_command(train: list[Path], test: list[Path], out: str | os.PathLik
         raise ConfigError(f"{weights}: --weights file not found")
     settings = BenchmarkSettings.default(quick, weights, seed)
     settings.methods = parse_methods(methods)
-    return run_benchmark(train, test, out, settings, parse_groups(groups or []), progress, log)
+    return run_benchmark(train, test, out, settings, parse_groups(groups or []), progress, log,
+                         reuse=reuse)

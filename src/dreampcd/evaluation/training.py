@@ -24,6 +24,14 @@ from pathlib import Path
 from typing import Any
 
 
+def benchmark_rdm_features():
+    """The features of the benchmark's RDM network (`fit_rdm`): SAA evidence, SAA points scored
+    too, the ego-motion Doppler residual."""
+    from dreampcd.rdm.features import FeatureConfig
+
+    return FeatureConfig(use_saa=True, classify_saa=True, doppler_residual=True)
+
+
 @dataclass(frozen=True)
 class TrainingSettings:
     """Epochs and sample spacing of each network baseline, and the seed of all of them."""
@@ -122,7 +130,6 @@ def fit_rdm(fit_sequences: list[list], val_sequence: list, path: str | os.PathLi
     frame and the last of ``val_sequence``, each cloud with and without its SAA cloud; writes
     ``path`` (no resume file left). `train` seeds everything from ``settings.seed``."""
     from dreampcd.rdm.data import LabelledCloud
-    from dreampcd.rdm.features import FeatureConfig
     from dreampcd.rdm.model import RDMConfig
     from dreampcd.rdm.train import recipe, resume_path, train
 
@@ -139,7 +146,6 @@ def fit_rdm(fit_sequences: list[list], val_sequence: list, path: str | os.PathLi
                                                              len(val_sequence) - 1})])
     train(fit, val, path, recipe(settings.rdm_epochs, settings.rdm_steps, None, "shrink",
                                  settings.seed),
-          RDMConfig(), FeatureConfig(use_saa=True, classify_saa=True, doppler_residual=True),
-          progress=progress)
+          RDMConfig(), benchmark_rdm_features(), progress=progress)
     resume_path(path).unlink(missing_ok=True)
     return path
