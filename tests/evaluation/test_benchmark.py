@@ -134,6 +134,12 @@ def test_benchmark_end_to_end_and_resume(tiny_sequences, tmp_path):
     subset = run_benchmark([train], [test], out, _settings(["traditional"]), progress=False,
                            log=lambda *a: None)
     assert subset.skipped == 1 and [r.method for r in subset.results] == ["traditional"]
+    # a pipeline option an older file lacks had its default then: off, unlike these settings
+    assert recorded["pipeline"].pop("line_of_sight") is True
+    (out / "settings.json").write_text(json.dumps(recorded))
+    with pytest.raises(ConfigError, match="other settings.*pipeline"):
+        run_benchmark([train], [test], out, _settings(["traditional"]), progress=False,
+                      log=lambda *a: None)
 
 
 def test_command_quick_like(tiny_sequences, tmp_path, monkeypatch):

@@ -134,20 +134,3 @@ def test_doppler_residual_is_one_more_nca_column():
     np.testing.assert_array_equal(np.delete(f, 6, axis=1), plain)
     with pytest.raises(FormatError, match="doppler_residual"):
         point_features(bare, saa, config)
-
-
-def test_view_vector_is_the_point_minus_where_it_was_seen_from():
-    bare, saa = _random_clouds(7, 30, 20, 0.01)
-    origin = np.random.default_rng(1).normal(size=(30, 3))
-    nca = bare.with_attributes(origin_x=origin[:, 0], origin_y=origin[:, 1],
-                               origin_z=origin[:, 2])
-    config = FeatureConfig(use_saa=True, classify_saa=True, view=True)
-    assert config.names[6:9] == ("view_x", "view_y", "view_z")
-    assert config.vector_columns == (6,)
-    f = point_features(nca, saa, config)
-    np.testing.assert_allclose(f[:30, 6:9], nca.xyz - origin, atol=1e-6)
-    assert np.all(f[30:, 6:9] == 0)  # SAA rows: no single point of view
-    plain = point_features(nca, saa, FeatureConfig(use_saa=True, classify_saa=True))
-    np.testing.assert_array_equal(np.delete(f, [6, 7, 8], axis=1), plain)
-    with pytest.raises(FormatError, match="origin_x"):
-        point_features(bare, saa, config)

@@ -131,20 +131,6 @@ def test_draw_sample_and_augmentation():
     d1 = np.linalg.norm(g[:, None, :3] - g[None, :, :3], axis=-1)
     np.testing.assert_allclose(d0, d1, atol=1e-5)
     np.testing.assert_array_equal(g[:, 2:], f[:, 2:])
-    # a 3-vector feature (columns 3-5 here) turns with the points and is not moved
-    h = Augmentation(rotation_deg=0, scale=0.0, jitter_m=0.0)
-    assert np.allclose(h(f, rng, vectors=(3,)), f)
-    g = aug(f, np.random.default_rng(5), vectors=(3,))
-    turned = Augmentation(rotation_deg=180, scale=0.0, jitter_m=0.0)(f, np.random.default_rng(5))
-    np.testing.assert_array_equal(g[:, :3], turned[:, :3])
-    np.testing.assert_allclose(np.linalg.norm(g[:, 3:6], axis=1),
-                               np.linalg.norm(f[:, 3:6], axis=1), rtol=1e-5)
-    np.testing.assert_allclose(g[:, 5], f[:, 5])
-    # the vector turns by the same angle as the points about their xy mean
-    cf, cg = f[:, :2] - f[:, :2].mean(0), g[:, :2] - g[:, :2].mean(0)
-    turn = np.arctan2(cg[0, 1], cg[0, 0]) - np.arctan2(cf[0, 1], cf[0, 0])
-    vturn = np.arctan2(g[:, 4], g[:, 3]) - np.arctan2(f[:, 4], f[:, 3])
-    np.testing.assert_allclose(np.angle(np.exp(1j * (vturn - turn))), 0, atol=1e-4)
 
 
 def test_batched_tiles_equal_one_tile_at_a_time(tmp_path, scene):

@@ -108,7 +108,8 @@ class BenchmarkSettings:
         within 8 m of the vertical radar's path; ``quick``: 3 + the last, 1024 points, shorter
         training, 3 m. SAA: 0.1 m voxels and every voxel above 1 % of the image maximum;
         single-frame CFAR at a false-alarm probability of 3e-2; clean-probability threshold
-        0.3 (the network, or outlier removal without RDM, decides which points to keep); the
+        0.3 (the network, or outlier removal without RDM, decides which points to keep), and
+        the points behind a wall of confident points left out (``line_of_sight``); the
         network scores every point every frame (``rdm_points_per_frame`` 0: the benchmark
         measures the method, not the CPU real-time budget; see docs/evaluation.md).
         ``weights`` None: the RDM network is trained on the training sequences
@@ -123,7 +124,7 @@ class BenchmarkSettings:
                                   saa_threshold=BENCHMARK_SAA_THRESHOLD,
                                   point_cloud=PointCloudOptions(cfar_pfa=BENCHMARK_CFAR_PFA),
                                   rdm_threshold=BENCHMARK_RDM_THRESHOLD,
-                                  rdm_points_per_frame=0, seed=seed,
+                                  line_of_sight=True, rdm_points_per_frame=0, seed=seed,
                                   weights=Path(weights) if weights else None)
         return cls(protocol, training, pipeline)
 
@@ -161,19 +162,36 @@ class BenchmarkReport:
     skipped: int = 0
 
 
-# What each method's results depend on (keys of the settings dict), and each trained model:
-# a result or model of another report is reused (``reuse``) only when all of them are equal
+# What each method's results depend on (keys of the settings dict, and "pipeline_inputs": the
+# pipeline settings without those of the RDM stage and the output rule, which neither the
+# network's inputs nor the pipeline without RDM use), and each trained model: a result or model
+# of another report is reused (``reuse``) only when all of them are equal
 _TRAINED = ("protocol", "train", "training")
-_NETWORK = ("train", "training", "pipeline", "rdm_features")
+_NETWORK = ("train", "training", "pipeline_inputs", "rdm_features")
 RESULT_DEPENDS = {
     "traditional": ("protocol",), "music": ("protocol",),
     "rpdnet": _TRAINED, "millipcd": _TRAINED, "radarhd": _TRAINED,
-    "dreampcd-without-rdm": ("protocol", "pipeline"),
-    **{m: ("protocol", *_NETWORK, "rdm_weights_sha256")
+    "dreampcd-without-rdm": ("protocol", "pipeline_inputs"),
+    **{m: ("protocol", *_NETWORK, "pipeline", "rdm_weights_sha256")
        for m in ("dreampcd", "dreampcd-without-nca", "dreampcd-without-saa")},
 }
 MODEL_DEPENDS = {"rpdnet": _TRAINED[1:], "millipcd": _TRAINED[1:], "radarhd": _TRAINED[1:],
                  "rdm": _NETWORK}
+_RDM_STAGE = ("weights", "rdm_threshold", "fusion", "fusion_voxel_m", "rdm_points_per_frame",
+              "saa_points", "saa_confirm_radius_m", "line_of_sight", "line_of_sight_confidence")
+
+
+def _comparable(settings: dict) -> dict:
+    """``settings`` as compared: the pipeline with the current defaults for the fields an older
+    file lacks (a new pipeline option is off by default, so that is what such a run did), and
+    ``pipeline_inputs`` added."""
+    from dreampcd.pipeline import PipelineConfig
+
+    if "pipeline" not in settings:
+        return dict(settings)
+    pipeline = {**json.loads(PipelineConfig().model_dump_json()), **settings["pipeline"]}
+    return {**settings, "pipeline": pipeline,
+            "pipeline_inputs": {k: v for k, v in pipeline.items() if k not in _RDM_STAGE}}
 
 
 def _check_settings(out: Path, settings: dict) -> None:
@@ -182,7 +200,8 @@ def _check_settings(out: Path, settings: dict) -> None:
     (``train`` and ``rdm_features`` are recorded since 2026-12-17) is not compared."""
     path = out / "settings.json"
     if path.is_file():
-        old = json.loads(path.read_text())
+        old = _comparable(json.loads(path.read_text()))
+        settings = _comparable(settings)
         differ = sorted(k for k in settings if k != "methods" and k in old
                         and old[k] != settings[k])
         differ += sorted(k for k in old if k != "methods" and k not in settings)
@@ -204,7 +223,7 @@ def reuse_results(source: str | os.PathLike, out: Path, settings: dict, names: l
     path = source / "settings.json"
     if not path.is_file():
         raise ConfigError(f"--reuse {source}: no settings.json; not a benchmark report folder")
-    old = json.loads(path.read_text())
+    old, settings = _comparable(json.loads(path.read_text())), _comparable(settings)
 
     def same(keys) -> bool:
         return all(k in old and old[k] == settings[k] for k in keys)

@@ -76,6 +76,13 @@ class PipelineConfig(BaseModel):
         "point.")
     saa_confirm_radius_m: float = Field(0.25, ge=0, description="Radius of saa_points "
                                         "'confirmed', m (0: no SAA points).")
+    line_of_sight: bool = Field(False, description="With RDM: leave out the clean NCA points "
+                                "that lie behind a wall of confident points as seen from where "
+                                "they were detected (multipath mirror images; "
+                                "dreampcd.pipeline.occlusion).")
+    line_of_sight_confidence: float = Field(0.5, gt=0, lt=1, description="Clean probability "
+                                            "from which NCA and SAA points make the walls of "
+                                            "line_of_sight.")
     # statistical outlier removal (the pipeline without RDM)
     outlier_neighbours: int = Field(16, ge=1, description="k of statistical outlier removal.")
     outlier_std_ratio: float = Field(1.0, gt=0, description="Std ratio of outlier removal.")

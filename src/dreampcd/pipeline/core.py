@@ -18,8 +18,11 @@ For every frame ``t`` of the horizontal radar, in time order:
    chosen by ``saa_points``: by default (``"network"``) those the network scores at or above the
    threshold, as in the paper (weights that do not score SAA points: outlier removal, as below);
    ``"outliers"``: those that survive statistical outlier removal; ``"confirmed"``: those within
-   ``saa_confirm_radius_m`` of a clean NCA point. Without RDM, statistical outlier removal of
-   the NCA cloud replaces steps 3 and 4 for the NCA points; the SAA points are treated alike.
+   ``saa_confirm_radius_m`` of a clean NCA point. With ``line_of_sight`` the NCA points that lie
+   behind a wall of confident points, seen from where they were detected, are left out
+   (`dreampcd.pipeline.occlusion`: multipath mirror images). Without RDM, statistical outlier
+   removal of the NCA cloud replaces steps 3 and 4 for the NCA points; the SAA points are
+   treated alike.
 
 Only data up to ``t`` is used (poses come from the sequence's trajectory, read at the frame times).
 """
@@ -38,13 +41,15 @@ from dreampcd.errors import ConfigError
 from dreampcd.nca import NonCoherentAccumulator
 from dreampcd.nca.doppler import with_doppler_residual
 from dreampcd.pipeline.config import PipelineConfig
+from dreampcd.pipeline.occlusion import behind_walls
 from dreampcd.pipeline.outliers import statistical_outlier_mask
 from dreampcd.pointcloud import PointCloud
-from dreampcd.rdm.features import ORIGIN_ATTRIBUTES
 from dreampcd.saa import SyntheticApertureStage, VoxelGrid, default_saa_bounds
 
 SOURCE_NCA = 0.0
 SOURCE_SAA = 1.0
+# every accumulated point's origin: the world position of the radar at its frame, m
+ORIGIN_ATTRIBUTES = ("origin_x", "origin_y", "origin_z")
 
 
 @dataclass
@@ -282,8 +287,11 @@ def output_cloud(nca: PointCloud, saa: PointCloud | None, threshold: float, saa_
     ``probability`` reaches ``threshold`` (an SAA cloud without that attribute, i.e. weights
     that do not score SAA points, is treated as ``"outliers"``); ``"outliers"``, those that
     survive statistical outlier removal (``config.outlier_*``); ``"confirmed"``, those within
-    ``config.saa_confirm_radius_m`` of a kept NCA point."""
+    ``config.saa_confirm_radius_m`` of a kept NCA point. With ``config.line_of_sight`` (and
+    RDM) the NCA points behind a wall of confident points are left out (`_line_of_sight`)."""
     clean = nca.select(np.nan_to_num(nca["probability"], nan=0.0) >= threshold)
+    if config.line_of_sight and config.uses("rdm") and len(clean):
+        clean = clean.select(~_line_of_sight(clean, saa, config.line_of_sight_confidence))
     parts = [clean.with_attributes(source=SOURCE_NCA)]
     if saa is not None and len(saa):
         if saa_points == "network" and "probability" in saa:
@@ -297,6 +305,19 @@ def output_cloud(nca: PointCloud, saa: PointCloud | None, threshold: float, saa_
                                                distance_upper_bound=config.saa_confirm_radius_m)
             parts.append(_saa_part(saa.select(np.isfinite(dist))))
     return PointCloud.concatenate(parts)
+
+
+def _line_of_sight(clean: PointCloud, saa: PointCloud | None, confidence: float) -> np.ndarray:
+    """bool: which ``clean`` NCA points lie behind a wall made of the NCA and (scored) SAA
+    points whose probability reaches ``confidence``, seen from their origins."""
+    missing = [a for a in ORIGIN_ATTRIBUTES if a not in clean]
+    if missing:
+        raise ConfigError(f"line_of_sight needs the NCA points' {missing} (DreamPCD sets them)")
+    surface = [clean.xyz[clean["probability"] >= confidence]]
+    if saa is not None and "probability" in saa:
+        surface.append(saa.xyz[saa["probability"] >= confidence])
+    origins = np.stack([clean[a] for a in ORIGIN_ATTRIBUTES], axis=1)
+    return behind_walls(clean.xyz, origins, np.concatenate(surface))
 
 
 def _saa_part(saa: PointCloud) -> PointCloud:

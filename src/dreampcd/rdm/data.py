@@ -128,16 +128,13 @@ class Augmentation:
     Rotation about the vertical axis through the sample's xy mean, uniform in
     ``[-rotation_deg, rotation_deg]``; one scale factor in ``[1 - scale, 1 + scale]`` for x, y, z;
     Gaussian jitter of standard deviation ``jitter_m`` on every coordinate (clipped at 3 sigma).
-    ``vectors``: the first columns of 3-vector features (the view vector), rotated and scaled
-    with the points (not moved, not jittered).
     """
 
     rotation_deg: float = 180.0
     scale: float = 0.1
     jitter_m: float = 0.01
 
-    def __call__(self, features: np.ndarray, rng: np.random.Generator,
-                 vectors: tuple[int, ...] = ()) -> np.ndarray:
+    def __call__(self, features: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         out = np.array(features, np.float32, copy=True)
         if len(out) == 0:
             return out
@@ -150,11 +147,6 @@ class Augmentation:
         factor = rng.uniform(1 - self.scale, 1 + self.scale)
         out[:, :2] = (out[:, :2] - centre) * factor + centre
         out[:, 2] *= factor
-        for j in vectors:
-            vx, vy = out[:, j].copy(), out[:, j + 1].copy()
-            out[:, j] = factor * (c * vx - s * vy)
-            out[:, j + 1] = factor * (s * vx + c * vy)
-            out[:, j + 2] *= factor
         if self.jitter_m > 0:
             noise = np.clip(rng.normal(0, self.jitter_m, (len(out), 3)), -3 * self.jitter_m,
                             3 * self.jitter_m)

@@ -3,11 +3,7 @@
 NCA features (one row per NCA point): ``x, y, z`` (m), ``doppler`` (m/s), ``log_snr``
 (natural log of the linear range-Doppler SNR), ``snr_angle``; with ``doppler_residual=True``
 also ``doppler_residual`` (m/s), the measured radial velocity minus a static target's under the
-radar's own motion (`dreampcd.nca.doppler`; 0 for SAA rows); with ``view=True`` also ``view_x,
-view_y, view_z`` (m), the point minus the world position of the radar that detected it (the
-cloud's ``origin_x, origin_y, origin_z`` attributes, which `dreampcd.pipeline.DreamPCD` sets;
-0 for SAA rows), so that the network knows from where each point was seen: a multipath mirror
-image lies behind the surface that reflected it, on the far side of its neighbours.
+radar's own motion (`dreampcd.nca.doppler`; 0 for SAA rows).
 
 SAA fusion (``use_saa=True``): the SAA cloud is attached to the NCA points through one spatial
 neighbourhood structure, a KD-tree over the SAA points queried at every NCA point within
@@ -45,8 +41,6 @@ NCA_FEATURES = ("x", "y", "z", "doppler", "log_snr", "snr_angle")
 SAA_FEATURES = ("saa_log_count", "saa_max_intensity", "saa_distance")
 SOURCE_FEATURES = ("is_saa", "saa_intensity")
 EGO_FEATURES = ("doppler_residual",)
-VIEW_FEATURES = ("view_x", "view_y", "view_z")
-ORIGIN_ATTRIBUTES = ("origin_x", "origin_y", "origin_z")
 
 
 @dataclass
@@ -57,7 +51,6 @@ class FeatureConfig:
     saa_radius: float = 0.5
     classify_saa: bool = False
     doppler_residual: bool = False
-    view: bool = False
 
     def __post_init__(self) -> None:
         if self.classify_saa and not self.use_saa:
@@ -66,29 +59,20 @@ class FeatureConfig:
     @property
     def names(self) -> tuple[str, ...]:
         return (NCA_FEATURES + (EGO_FEATURES if self.doppler_residual else ())
-                + (VIEW_FEATURES if self.view else ())
                 + (SAA_FEATURES if self.use_saa else ())
                 + (SOURCE_FEATURES if self.classify_saa else ()))
-
-    @property
-    def vector_columns(self) -> tuple[int, ...]:
-        """First column of each 3-vector feature (rotated with the points by augmentation)."""
-        return (self.names.index(VIEW_FEATURES[0]),) if self.view else ()
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
-def nca_features(nca: PointCloud, doppler_residual: bool = False, view: bool = False
-                 ) -> np.ndarray:
-    """float32 (N, 6): x, y, z, doppler, log(snr), snr_angle of an NCA cloud; then
-    ``doppler_residual`` when asked, then the view vector ``xyz - origin`` (3 columns) when
-    ``view``.
+def nca_features(nca: PointCloud, doppler_residual: bool = False) -> np.ndarray:
+    """float32 (N, 6): x, y, z, doppler, log(snr), snr_angle of an NCA cloud; (N, 7) with
+    ``doppler_residual`` appended.
 
     Raises :class:`FormatError` naming the missing attribute when the cloud lacks one.
     """
-    needed = (("doppler", "snr", "snr_angle") + (EGO_FEATURES if doppler_residual else ())
-              + (ORIGIN_ATTRIBUTES if view else ()))
+    needed = ("doppler", "snr", "snr_angle") + (EGO_FEATURES if doppler_residual else ())
     missing = [a for a in needed if a not in nca]
     if missing:
         raise FormatError(
@@ -96,8 +80,6 @@ def nca_features(nca: PointCloud, doppler_residual: bool = False, view: bool = F
     snr = np.maximum(nca["snr"].astype(np.float64), 1e-6)
     cols = [nca.xyz[:, 0], nca.xyz[:, 1], nca.xyz[:, 2], nca["doppler"], np.log(snr),
             nca["snr_angle"]] + ([nca["doppler_residual"]] if doppler_residual else [])
-    if view:
-        cols += [nca.xyz[:, i] - nca[name] for i, name in enumerate(ORIGIN_ATTRIBUTES)]
     return np.stack(cols, axis=1).astype(np.float32)
 
 
@@ -135,7 +117,7 @@ def point_features(nca: PointCloud, saa: PointCloud | None, config: FeatureConfi
     followed by the M SAA points when ``config.classify_saa`` (see the module docstring).
     ``saa_rows`` (int indices into ``saa``): only those SAA points get rows, their evidence and
     every NCA point's still taken from the whole SAA cloud."""
-    base = nca_features(nca, config.doppler_residual, config.view)
+    base = nca_features(nca, config.doppler_residual)
     if not config.use_saa:
         return base
     rows = np.concatenate([base, saa_features(nca.xyz, saa, config.saa_radius)], axis=1)

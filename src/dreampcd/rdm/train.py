@@ -93,8 +93,8 @@ def resume_path(out: str | os.PathLike) -> Path:
 
 
 def _batch(feats: list[np.ndarray], labels: list[np.ndarray], config: TrainConfig,
-           normalizer: Normalizer, rng: np.random.Generator, augment: bool,
-           vectors: tuple[int, ...] = ()) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+           normalizer: Normalizer, rng: np.random.Generator, augment: bool
+           ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     xs, ys, vs = [], [], []
     if config.small_clouds == "shrink":
         chosen = [int(rng.integers(len(feats))) for _ in range(config.batch_size)]
@@ -106,7 +106,7 @@ def _batch(feats: list[np.ndarray], labels: list[np.ndarray], config: TrainConfi
     for i, size in draws:
         x, y, v = draw_sample(feats[i], labels[i], size, rng)
         if augment:
-            x = config.augmentation(x, rng, vectors)
+            x = config.augmentation(x, rng)
         xs.append(normalizer(centre_xy(x)))
         ys.append(y)
         vs.append(v)
@@ -226,8 +226,7 @@ def _train(train_clouds: Sequence[LabelledCloud], val_clouds: Sequence[LabelledC
             net.train()
             losses = []
             for _ in range(config.steps_per_epoch):
-                x, y, valid = _batch(feats, labels, config, normalizer, rng, augment=True,
-                                     vectors=feature_config.vector_columns)
+                x, y, valid = _batch(feats, labels, config, normalizer, rng, augment=True)
                 if ctx.active:
                     x, y, valid = x.to(ctx.device), y.to(ctx.device), valid.to(ctx.device)
                 per_point = loss_fn(net(x), y)
