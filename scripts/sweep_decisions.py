@@ -13,7 +13,8 @@ every point scored) runs on them, and they are scored like the benchmark (their 
 pipeline without RDM (statistical outlier removal of the NCA and of the SAA points), and with
 the network at each decision threshold, its SAA points chosen by the network
 (`saa_points="network"`, the default) or by outlier removal, and with the SAA cloud left out of
-the network's input and of the output (data without a vertical radar).
+the network's input and of the output (data without a vertical radar); each of those without
+and with the line-of-sight test (`PipelineConfig.line_of_sight`).
 
     python scripts/sweep_decisions.py SEQUENCES_DIR [--pfa 1e-3,1e-2,3e-2]
         [--saa 0.35,0.05,0.01] [--saa-range 4,8] [--thresholds 0.3,0.35,0.4,0.5] [--frames N]
@@ -106,11 +107,13 @@ def main() -> None:
                         rows.setdefault("w/o RDM (outlier removal)", []).append(
                             score(frame.output, ref, settings.protocol))
                     for t in thresholds:
-                        for rule in rules:
+                        for rule, sight in ((r, s) for r in rules for s in (False, True)):
                             label = (f"RDM {t:g}, SAA left out" if without else
                                      f"RDM {t:g}, SAA points by {rule}")
+                            label += ", line of sight" if sight else ""
+                            rule_config = config.model_copy(update={"line_of_sight": sight})
                             rows.setdefault(label, []).append(score(
-                                output_cloud(frame.nca, frame.saa, t, rule, config), ref,
+                                output_cloud(frame.nca, frame.saa, t, rule, rule_config), ref,
                                 settings.protocol))
         for label, scored in rows.items():
             def mean(key, scored=scored):
