@@ -39,7 +39,7 @@ OUTDOOR_SCENES = ("parking",)
 # clouds (a sensitive detector: the network sorts the points); the clean-probability threshold
 BENCHMARK_SAA_THRESHOLD = 0.01
 BENCHMARK_CFAR_PFA = 3e-2
-BENCHMARK_RDM_THRESHOLD = 0.3
+BENCHMARK_RDM_THRESHOLD = 0.25
 
 
 def open_sequence(path: str | os.PathLike):
@@ -108,7 +108,7 @@ class BenchmarkSettings:
         within 8 m of the vertical radar's path; ``quick``: 3 + the last, 1024 points, shorter
         training, 3 m. SAA: 0.1 m voxels and every voxel above 1 % of the image maximum;
         single-frame CFAR at a false-alarm probability of 3e-2; clean-probability threshold
-        0.3 (the network, or outlier removal without RDM, decides which points to keep), and
+        0.25 (the network, or outlier removal without RDM, decides which points to keep), and
         the points behind a wall of confident points left out (``line_of_sight``); the
         network scores every point every frame (``rdm_points_per_frame`` 0: the benchmark
         measures the method, not the CPU real-time budget; see docs/evaluation.md).
