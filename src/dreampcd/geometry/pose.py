@@ -62,7 +62,7 @@ class Pose:
         object.__setattr__(self, "translation", t)
 
     def __eq__(self, other: object) -> bool:
-        """Exactly the same transform(s) (rotation matrices and translations)."""
+        """Exactly the same transform(s): rotations (q or -q) and translations."""
         if not isinstance(other, Pose):
             return NotImplemented
         return (_same_rotations(self.rotation, other.rotation)

@@ -1,15 +1,18 @@
 """Line-of-sight test: accumulated points that lie behind a confident wall, seen from where they
 were detected.
 
-A radar does not see through a wall, so a detection far behind a wall that its own line of sight
-crosses did not come from there: it is a multipath mirror image (the path that bounced off the
-wall, placed at its unfolded length behind it) or noise. Such images are static and strong, so
-they accumulate like real surfaces and the network alone keeps many of them.
+A 77 GHz radar sees little through a wall of concrete or brick (the simulator occludes every
+direct path), so a detection far behind a wall that its own line of sight crosses did not come
+from there: it is a multipath mirror image (the path that bounced off the wall, placed at its
+unfolded length behind it) or noise. Thin partitions, glass and drywall pass some power; for
+such scenes leave the test off (`PipelineConfig.line_of_sight`, off by default). Mirror
+images are static and strong, so they accumulate like real surfaces and the network alone keeps
+many of them.
 
 Walls: the confident points (``surface``) are binned into voxels of edge ``cell_m``; a voxel
 with at least ``min_points`` points in its 3x3x3 block gets that block's plane (centroid and
-least-variance direction). Only vertical planes count (normal within ``max_normal_z`` of
-horizontal): floors and ceilings are no walls in this sense, and the horizontal radar's poor
+least-variance direction). Only vertical planes count (the normal's vertical component below
+``max_normal_z``): floors and ceilings are no walls in this sense, and the horizontal radar's poor
 elevation places wall points below the floor plane. Test: every point's line of sight from its
 ``origin`` is sampled every ``cell_m / 2`` from ``start_m`` on; the point is behind a wall when a
 sample falls in a wall voxel whose plane has the origin and the point on opposite sides, the
