@@ -7,7 +7,8 @@
 #    test; dreampcd.evaluation.sequences), train the baselines and the RDM network on the
 #    training sequences, run every method and ablation -> $WORK/report (132 min on a 2-core
 #    CPU on 2026-12-17 with the SAA reach of 4 m then, the sweep beside it for 70 of them;
-#    the 8 m run of that day reused its baseline models and results, docs/evaluation.md);
+#    the later reports of that day reused its models and results where their settings allowed,
+#    `dreampcd benchmark --reuse`, docs/evaluation.md);
 # 2. the decision-setting sweep on the training sequences only (docs/evaluation.md,
 #    "Decision settings": SAA reach and clean threshold; add --pfa 1e-3,1e-2,3e-2 for a
 #    detector sweep) -> printed table (about 45 min per setting beside other jobs on
