@@ -1,6 +1,8 @@
 """`dreampcd reconstruct` / `reconstruct_sequence`: the files, resuming after an interruption,
 refusing a folder made with other settings."""
 
+import json
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -34,6 +36,11 @@ def test_command_writes_every_frame_and_resumes(reflector_sequence, tmp_path):
     assert len((out / "timings.csv").read_text().splitlines()) == len(numbers) + 1
     again = CliRunner().invoke(app, args)
     assert again.exit_code == 0 and f"({len(numbers)} resumed)" in " ".join(again.output.split())
+    # a settings file written before an option existed (its default then) still resumes
+    recorded = json.loads((out / "pipeline.json").read_text())
+    del recorded["config"]["line_of_sight"]
+    (out / "pipeline.json").write_text(json.dumps(recorded))
+    assert CliRunner().invoke(app, args).exit_code == 0
     # other settings in the same folder are refused; --threads must be positive
     other = CliRunner().invoke(app, args[:4] + ["--quiet"])
     assert other.exit_code != 0 and "other settings" in other.output

@@ -61,7 +61,11 @@ def reconstruct_sequence(sequence, out: str | os.PathLike, config: PipelineConfi
     settings_path = out / SETTINGS_FILE
     state_path = out / STATE_FILE
     if settings_path.is_file() and not overwrite:
-        if json.loads(settings_path.read_text()) != settings:
+        old = json.loads(settings_path.read_text())
+        # a setting an older file lacks had its default (new options are off by default)
+        old["config"] = {**json.loads(PipelineConfig().model_dump_json()),
+                         **old.get("config", {})}
+        if old != settings:
             raise ConfigError(f"{out}: holds a reconstruction made with other settings; choose "
                               f"another --out or pass --overwrite")
     elif overwrite and state_path.is_file():
