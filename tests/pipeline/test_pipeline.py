@@ -320,3 +320,19 @@ def test_every_nca_point_keeps_where_it_was_seen_from(reflector_sequence):
             np.testing.assert_allclose(nca[f"origin_{axis}"][rows], seen_from[i], atol=1e-5)
     # the radar moves: the points of each frame were seen from their own place
     assert len(np.unique(nca["origin_x"])) == len(np.unique(nca["frame"])) > 1
+
+
+def test_threshold_without_saa_applies_only_without_an_saa_cloud(reflector_sequence):
+    def outputs(**kw):
+        pipeline = DreamPCD(_config(fusion=False, **kw), denoiser=SnrDenoiser())
+        return [f.output.xyz for f in pipeline.run(reflector_sequence)]
+
+    own = outputs(without=("saa",), rdm_threshold=0.2, rdm_threshold_without_saa=0.02)
+    same = outputs(without=("saa",), rdm_threshold=0.02)
+    other = outputs(without=("saa",), rdm_threshold=0.2)
+    assert sum(map(len, own)) > sum(map(len, other))  # the setting changes the result
+    for a, b in zip(own, same, strict=True):
+        np.testing.assert_array_equal(a, b)
+    with_saa = outputs(rdm_threshold=0.2, rdm_threshold_without_saa=0.02)
+    for a, b in zip(with_saa, outputs(rdm_threshold=0.2), strict=True):
+        np.testing.assert_array_equal(a, b)

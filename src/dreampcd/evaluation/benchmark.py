@@ -40,6 +40,8 @@ OUTDOOR_SCENES = ("parking",)
 BENCHMARK_SAA_THRESHOLD = 0.01
 BENCHMARK_CFAR_PFA = 3e-2
 BENCHMARK_RDM_THRESHOLD = 0.25
+# ... and for inputs without an SAA cloud (ColoRadar-style data, the ablation without SAA)
+BENCHMARK_RDM_THRESHOLD_WITHOUT_SAA = 0.35
 
 
 def open_sequence(path: str | os.PathLike):
@@ -108,10 +110,11 @@ class BenchmarkSettings:
         within 8 m of the vertical radar's path; ``quick``: 3 + the last, 1024 points, shorter
         training, 3 m. SAA: 0.1 m voxels and every voxel above 1 % of the image maximum;
         single-frame CFAR at a false-alarm probability of 3e-2; clean-probability threshold
-        0.25 (the network, or outlier removal without RDM, decides which points to keep), and
-        the points behind a wall of confident points left out (``line_of_sight``); the
-        network scores every point every frame (``rdm_points_per_frame`` 0: the benchmark
-        measures the method, not the CPU real-time budget; see docs/evaluation.md).
+        0.25, 0.35 without an SAA cloud (the network, or outlier removal without RDM, decides
+        which points to keep), and the points behind a wall of confident points left out
+        (``line_of_sight``); the network scores every point every frame
+        (``rdm_points_per_frame`` 0: the benchmark measures the method, not the CPU real-time
+        budget; see docs/evaluation.md).
         ``weights`` None: the RDM network is trained on the training sequences
         (`train_rdm`); else those weights are used."""
         from dreampcd.dsp import PointCloudOptions
@@ -124,6 +127,7 @@ class BenchmarkSettings:
                                   saa_threshold=BENCHMARK_SAA_THRESHOLD,
                                   point_cloud=PointCloudOptions(cfar_pfa=BENCHMARK_CFAR_PFA),
                                   rdm_threshold=BENCHMARK_RDM_THRESHOLD,
+                                  rdm_threshold_without_saa=BENCHMARK_RDM_THRESHOLD_WITHOUT_SAA,
                                   line_of_sight=True, rdm_points_per_frame=0, seed=seed,
                                   weights=Path(weights) if weights else None)
         return cls(protocol, training, pipeline)
@@ -177,8 +181,9 @@ RESULT_DEPENDS = {
 }
 MODEL_DEPENDS = {"rpdnet": _TRAINED[1:], "millipcd": _TRAINED[1:], "radarhd": _TRAINED[1:],
                  "rdm": _NETWORK}
-_RDM_STAGE = ("weights", "rdm_threshold", "fusion", "fusion_voxel_m", "rdm_points_per_frame",
-              "saa_points", "saa_confirm_radius_m", "line_of_sight", "line_of_sight_confidence")
+_RDM_STAGE = ("weights", "rdm_threshold", "rdm_threshold_without_saa", "fusion",
+              "fusion_voxel_m", "rdm_points_per_frame", "saa_points", "saa_confirm_radius_m",
+              "line_of_sight", "line_of_sight_confidence")
 
 
 def _comparable(settings: dict) -> dict:

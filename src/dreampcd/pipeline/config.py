@@ -57,6 +57,9 @@ class PipelineConfig(BaseModel):
     # RDM
     weights: Path | None = Field(None, description="RDM checkpoint (None: shipped weights).")
     rdm_threshold: float = Field(0.5, gt=0, lt=1, description="Clean-probability threshold.")
+    rdm_threshold_without_saa: float | None = Field(
+        None, gt=0, lt=1, description="Clean-probability threshold when the network sees no SAA "
+        "cloud (SAA off, or a sequence without the vertical radar); None: rdm_threshold.")
     fusion: bool = Field(True, description="Kalman-style temporal fusion of probabilities.")
     fusion_voxel_m: float = Field(0.2, gt=0, description="Voxel of the temporal fusion, m.")
     rdm_points_per_frame: int = Field(2048, ge=0, description="With fusion: the network scores "

@@ -14,7 +14,8 @@ For every frame ``t`` of the horizontal radar, in time order:
    temporal fusion filters each world voxel's NCA probability over frames. Above
    ``rdm_points_per_frame`` NCA points the network scores a uniform random sample of them, and
    of the SAA points at the same fraction, and every point gets its voxel's fused score;
-4. the output is the NCA points whose fused probability reaches the threshold, plus SAA points
+4. the output is the NCA points whose fused probability reaches the threshold (without an SAA
+   cloud, ``rdm_threshold_without_saa`` when set), plus SAA points
    chosen by ``saa_points``: by default (``"network"``) those the network scores at or above the
    threshold, as in the paper (weights that do not score SAA points: outlier removal, as below);
    ``"outliers"``: those that survive statistical outlier removal; ``"confirmed"``: those within
@@ -188,7 +189,9 @@ class DreamPCD:
         if saa_probability is not None:
             saa = saa.with_attributes(probability=saa_probability)
         with timer("output"):
-            output = output_cloud(nca, saa, cfg.rdm_threshold, cfg.saa_points, cfg)
+            threshold = (cfg.rdm_threshold if saa is not None or cfg.rdm_threshold_without_saa
+                         is None else cfg.rdm_threshold_without_saa)
+            output = output_cloud(nca, saa, threshold, cfg.saa_points, cfg)
         return output, nca, saa
 
 
