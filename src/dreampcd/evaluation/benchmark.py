@@ -188,13 +188,12 @@ _RDM_STAGE = ("weights", "rdm_threshold", "rdm_threshold_without_saa", "fusion",
 
 def _comparable(settings: dict) -> dict:
     """``settings`` as compared: the pipeline with the current defaults for the fields an older
-    file lacks (a new pipeline option is off by default, so that is what such a run did), and
-    ``pipeline_inputs`` added."""
+    file lacks (`PipelineConfig.with_defaults`), and ``pipeline_inputs`` added."""
     from dreampcd.pipeline import PipelineConfig
 
     if "pipeline" not in settings:
         return dict(settings)
-    pipeline = {**json.loads(PipelineConfig().model_dump_json()), **settings["pipeline"]}
+    pipeline = PipelineConfig.with_defaults(settings["pipeline"])
     return {**settings, "pipeline": pipeline,
             "pipeline_inputs": {k: v for k, v in pipeline.items() if k not in _RDM_STAGE}}
 

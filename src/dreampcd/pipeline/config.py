@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 from typing import Literal
@@ -103,6 +104,13 @@ class PipelineConfig(BaseModel):
 
     def uses(self, stage: Stage) -> bool:
         return stage not in self.without
+
+    @classmethod
+    def with_defaults(cls, data: dict) -> dict:
+        """A config as written to JSON (``model_dump_json``), by this or an older version, with
+        the current default for every field it lacks: a new option is off by default, so that
+        is what the older run did."""
+        return {**json.loads(cls().model_dump_json()), **data}
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> PipelineConfig:

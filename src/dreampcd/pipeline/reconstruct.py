@@ -62,9 +62,7 @@ def reconstruct_sequence(sequence, out: str | os.PathLike, config: PipelineConfi
     state_path = out / STATE_FILE
     if settings_path.is_file() and not overwrite:
         old = json.loads(settings_path.read_text())
-        # a setting an older file lacks had its default (new options are off by default)
-        old["config"] = {**json.loads(PipelineConfig().model_dump_json()),
-                         **old.get("config", {})}
+        old["config"] = PipelineConfig.with_defaults(old.get("config", {}))
         if old != settings:
             raise ConfigError(f"{out}: holds a reconstruction made with other settings; choose "
                               f"another --out or pass --overwrite")
