@@ -214,6 +214,27 @@ class _FakeSeq:
         return self._config
 
 
+def test_reuse_keys_separate_network_inputs_from_the_output_rule():
+    """The network depends on the settings that shape its inputs only; the pipeline without RDM
+    also on the output rule it shares (the height clamp), not on the network's threshold."""
+    from dreampcd.evaluation.benchmark import _comparable
+
+    def keys(**update):
+        settings = BenchmarkSettings.default(quick=True)
+        settings.pipeline = settings.pipeline.model_copy(update=update)
+        return _comparable(settings.to_dict())
+
+    base = keys()
+    clamp = keys(saa_height_clamp=not base["pipeline"]["saa_height_clamp"])
+    threshold = keys(rdm_threshold=0.45)
+    reach = keys(saa_max_range_m=5.0)
+    assert clamp["pipeline_inputs"] == base["pipeline_inputs"]
+    assert clamp["pipeline_without_rdm"] != base["pipeline_without_rdm"]
+    assert threshold["pipeline_without_rdm"] == base["pipeline_without_rdm"]
+    assert threshold["pipeline"] != base["pipeline"]
+    assert reach["pipeline_inputs"] != base["pipeline_inputs"]
+
+
 def test_sequence_group_rules(tmp_path):
     from dreampcd.evaluation.sequences import new_radar_parameters
     from dreampcd.radar.config import RadarConfig

@@ -111,8 +111,9 @@ class BenchmarkSettings:
         training, 3 m. SAA: 0.1 m voxels and every voxel above 1 % of the image maximum;
         single-frame CFAR at a false-alarm probability of 3e-2; clean-probability threshold
         0.25, 0.35 without an SAA cloud (the network, or outlier removal without RDM, decides
-        which points to keep), and the points behind a wall of confident points left out
-        (``line_of_sight``); the network scores every point every frame
+        which points to keep), the points behind a wall of confident points left out
+        (``line_of_sight``) and the NCA points' heights clamped into the SAA points' span
+        (``saa_height_clamp``); the network scores every point every frame
         (``rdm_points_per_frame`` 0: the benchmark measures the method, not the CPU real-time
         budget; see docs/evaluation.md).
         ``weights`` None: the RDM network is trained on the training sequences
@@ -128,7 +129,8 @@ class BenchmarkSettings:
                                   point_cloud=PointCloudOptions(cfar_pfa=BENCHMARK_CFAR_PFA),
                                   rdm_threshold=BENCHMARK_RDM_THRESHOLD,
                                   rdm_threshold_without_saa=BENCHMARK_RDM_THRESHOLD_WITHOUT_SAA,
-                                  line_of_sight=True, rdm_points_per_frame=0, seed=seed,
+                                  line_of_sight=True, saa_height_clamp=True,
+                                  rdm_points_per_frame=0, seed=seed,
                                   weights=Path(weights) if weights else None)
         return cls(protocol, training, pipeline)
 
@@ -166,16 +168,17 @@ class BenchmarkReport:
     skipped: int = 0
 
 
-# What each method's results depend on (keys of the settings dict, and "pipeline_inputs": the
-# pipeline settings without those of the RDM stage and the output rule, which neither the
-# network's inputs nor the pipeline without RDM use), and each trained model: a result or model
-# of another report is reused (``reuse``) only when all of them are equal
+# What each method's results depend on (keys of the settings dict; "pipeline_inputs": the
+# pipeline settings that shape the network's inputs, i.e. without those of the RDM stage and of
+# the output rule; "pipeline_without_rdm": those the pipeline without RDM uses, i.e. without
+# the RDM stage's), and each trained model: a result or model of another report is reused
+# (``reuse``) only when all of them are equal
 _TRAINED = ("protocol", "train", "training")
 _NETWORK = ("train", "training", "pipeline_inputs", "rdm_features")
 RESULT_DEPENDS = {
     "traditional": ("protocol",), "music": ("protocol",),
     "rpdnet": _TRAINED, "millipcd": _TRAINED, "radarhd": _TRAINED,
-    "dreampcd-without-rdm": ("protocol", "pipeline_inputs"),
+    "dreampcd-without-rdm": ("protocol", "pipeline_without_rdm"),
     **{m: ("protocol", *_NETWORK, "pipeline", "rdm_weights_sha256")
        for m in ("dreampcd", "dreampcd-without-nca", "dreampcd-without-saa")},
 }
@@ -184,18 +187,21 @@ MODEL_DEPENDS = {"rpdnet": _TRAINED[1:], "millipcd": _TRAINED[1:], "radarhd": _T
 _RDM_STAGE = ("weights", "rdm_threshold", "rdm_threshold_without_saa", "fusion",
               "fusion_voxel_m", "rdm_points_per_frame", "saa_points", "saa_confirm_radius_m",
               "line_of_sight", "line_of_sight_confidence")
+_OUTPUT_RULE = ("saa_height_clamp",)  # the output rule's settings that apply without RDM too
 
 
 def _comparable(settings: dict) -> dict:
     """``settings`` as compared: the pipeline with the current defaults for the fields an older
-    file lacks (`PipelineConfig.with_defaults`), and ``pipeline_inputs`` added."""
+    file lacks (`PipelineConfig.with_defaults`), and ``pipeline_inputs`` and
+    ``pipeline_without_rdm`` added."""
     from dreampcd.pipeline import PipelineConfig
 
     if "pipeline" not in settings:
         return dict(settings)
     pipeline = PipelineConfig.with_defaults(settings["pipeline"])
-    return {**settings, "pipeline": pipeline,
-            "pipeline_inputs": {k: v for k, v in pipeline.items() if k not in _RDM_STAGE}}
+    without_rdm = {k: v for k, v in pipeline.items() if k not in _RDM_STAGE}
+    return {**settings, "pipeline": pipeline, "pipeline_without_rdm": without_rdm,
+            "pipeline_inputs": {k: v for k, v in without_rdm.items() if k not in _OUTPUT_RULE}}
 
 
 def _check_settings(out: Path, settings: dict) -> None:

@@ -87,6 +87,11 @@ class PipelineConfig(BaseModel):
     line_of_sight_confidence: float = Field(0.5, gt=0, lt=1, description="Clean probability "
                                             "from which NCA and SAA points make the walls of "
                                             "line_of_sight.")
+    saa_height_clamp: bool = Field(False, description="Clamp the heights of the output's NCA "
+                                   "points into the span (lowest to highest) of its SAA points: "
+                                   "the horizontal radar resolves elevation poorly and places "
+                                   "points below the floor and above the ceiling, the vertical "
+                                   "radar's aperture does not; no effect without SAA points.")
     # statistical outlier removal (the pipeline without RDM)
     outlier_neighbours: int = Field(16, ge=1, description="k of statistical outlier removal.")
     outlier_std_ratio: float = Field(1.0, gt=0, description="Std ratio of outlier removal.")

@@ -21,9 +21,10 @@ For every frame ``t`` of the horizontal radar, in time order:
    ``"outliers"``: those that survive statistical outlier removal; ``"confirmed"``: those within
    ``saa_confirm_radius_m`` of a clean NCA point. With ``line_of_sight`` the NCA points that lie
    behind a wall of confident points, seen from where they were detected, are left out
-   (`dreampcd.pipeline.occlusion`: multipath mirror images). Without RDM, statistical outlier
-   removal of the NCA cloud replaces steps 3 and 4 for the NCA points; the SAA points are
-   treated alike.
+   (`dreampcd.pipeline.occlusion`: multipath mirror images). With ``saa_height_clamp`` the
+   output's NCA points are moved vertically into the height span of its SAA points. Without
+   RDM, statistical outlier removal of the NCA cloud replaces steps 3 and 4 for the NCA points;
+   the SAA points are treated alike.
 
 Only data up to ``t`` is used (poses come from the sequence's trajectory, read at the frame times).
 """
@@ -291,22 +292,31 @@ def output_cloud(nca: PointCloud, saa: PointCloud | None, threshold: float, saa_
     that do not score SAA points, is treated as ``"outliers"``); ``"outliers"``, those that
     survive statistical outlier removal (``config.outlier_*``); ``"confirmed"``, those within
     ``config.saa_confirm_radius_m`` of a kept NCA point. With ``config.line_of_sight`` (and
-    RDM) the NCA points behind a wall of confident points are left out (`_line_of_sight`)."""
+    RDM) the NCA points behind a wall of confident points are left out (`_line_of_sight`);
+    with ``config.saa_height_clamp`` the kept NCA points' heights are clipped into the span of
+    the kept SAA points (the horizontal radar's elevation is coarse)."""
     clean = nca.select(np.nan_to_num(nca["probability"], nan=0.0) >= threshold)
     if config.line_of_sight and config.uses("rdm") and len(clean):
         clean = clean.select(~_line_of_sight(clean, saa, config.line_of_sight_confidence))
-    parts = [clean.with_attributes(source=SOURCE_NCA)]
+    kept_saa = None
     if saa is not None and len(saa):
         if saa_points == "network" and "probability" in saa:
-            parts.append(_saa_part(saa.select(saa["probability"] >= threshold)))
+            kept_saa = _saa_part(saa.select(saa["probability"] >= threshold))
         elif saa_points in ("network", "outliers"):
             keep = statistical_outlier_mask(saa.xyz, config.outlier_neighbours,
                                             config.outlier_std_ratio)
-            parts.append(_saa_part(saa.select(keep)))
+            kept_saa = _saa_part(saa.select(keep))
         elif len(clean) and config.saa_confirm_radius_m > 0:
             dist, _ = cKDTree(clean.xyz).query(saa.xyz, k=1,
                                                distance_upper_bound=config.saa_confirm_radius_m)
-            parts.append(_saa_part(saa.select(np.isfinite(dist))))
+            kept_saa = _saa_part(saa.select(np.isfinite(dist)))
+    if config.saa_height_clamp and kept_saa is not None and len(kept_saa) and len(clean):
+        xyz = clean.xyz.copy()
+        np.clip(xyz[:, 2], kept_saa.xyz[:, 2].min(), kept_saa.xyz[:, 2].max(), out=xyz[:, 2])
+        clean = PointCloud(xyz, clean.attributes, clean.frame)
+    parts = [clean.with_attributes(source=SOURCE_NCA)]
+    if kept_saa is not None:
+        parts.append(kept_saa)
     return PointCloud.concatenate(parts)
 
 
