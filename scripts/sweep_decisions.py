@@ -14,7 +14,8 @@ pipeline without RDM (statistical outlier removal of the NCA and of the SAA poin
 the network at each decision threshold, its SAA points chosen by the network
 (`saa_points="network"`, the default) or by outlier removal, and with the SAA cloud left out of
 the network's input and of the output (data without a vertical radar); each of those without
-and with the line-of-sight test (`PipelineConfig.line_of_sight`).
+the output rule's options, with the line-of-sight test (`PipelineConfig.line_of_sight`), and
+with it and the height clamp (`PipelineConfig.saa_height_clamp`).
 
     python scripts/sweep_decisions.py SEQUENCES_DIR [--pfa 1e-3,1e-2,3e-2]
         [--saa 0.35,0.05,0.01] [--saa-range 4,8] [--thresholds 0.3,0.35,0.4,0.5] [--frames N]
@@ -48,6 +49,12 @@ from dreampcd.rdm import Denoiser
 HELD_OUT = ("train_room_101", "train_corridor_102")
 FIT = ("train_room_103", "train_corridor_104", "train_corridor_106")
 VALIDATE = "train_room_105"
+
+
+# the output rule's options compared: label suffix, PipelineConfig fields
+OPTIONS = (("", {"line_of_sight": False, "saa_height_clamp": False}),
+           (", line of sight", {"line_of_sight": True, "saa_height_clamp": False}),
+           (", line of sight, height clamp", {"line_of_sight": True, "saa_height_clamp": True}))
 
 
 def main() -> None:
@@ -107,11 +114,10 @@ def main() -> None:
                         rows.setdefault("w/o RDM (outlier removal)", []).append(
                             score(frame.output, ref, settings.protocol))
                     for t in thresholds:
-                        for rule, sight in ((r, s) for r in rules for s in (False, True)):
+                        for rule, (suffix, options) in ((r, o) for r in rules for o in OPTIONS):
                             label = (f"RDM {t:g}, SAA left out" if without else
-                                     f"RDM {t:g}, SAA points by {rule}")
-                            label += ", line of sight" if sight else ""
-                            rule_config = config.model_copy(update={"line_of_sight": sight})
+                                     f"RDM {t:g}, SAA points by {rule}") + suffix
+                            rule_config = config.model_copy(update=options)
                             rows.setdefault(label, []).append(score(
                                 output_cloud(frame.nca, frame.saa, t, rule, rule_config), ref,
                                 settings.protocol))
