@@ -1,3 +1,5 @@
+import json
+
 import numpy as np
 from reflector_scene import TARGETS
 from scipy.spatial import cKDTree
@@ -336,3 +338,16 @@ def test_threshold_without_saa_applies_only_without_an_saa_cloud(reflector_seque
     with_saa = outputs(rdm_threshold=0.2, rdm_threshold_without_saa=0.02)
     for a, b in zip(with_saa, outputs(rdm_threshold=0.2), strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_with_defaults_fills_fields_an_older_file_lacks_also_nested():
+    current = json.loads(PipelineConfig(saa_height_clamp=True).model_dump_json())
+    older = {k: v for k, v in current.items() if k != "saa_height_clamp"}
+    older["point_cloud"] = {k: v for k, v in current["point_cloud"].items() if k != "window"}
+    older["point_cloud"]["cfar_pfa"] = 0.5
+    filled = PipelineConfig.with_defaults(older)
+    assert filled["saa_height_clamp"] is False  # a new option: the default, off
+    assert filled["point_cloud"]["window"] == current["point_cloud"]["window"]
+    assert filled["point_cloud"]["cfar_pfa"] == 0.5  # what the file says wins
+    assert set(filled) == set(current) and set(filled["point_cloud"]) == set(current["point_cloud"])
+    PipelineConfig.model_validate(filled)

@@ -113,9 +113,14 @@ class PipelineConfig(BaseModel):
     @classmethod
     def with_defaults(cls, data: dict) -> dict:
         """A config as written to JSON (``model_dump_json``), by this or an older version, with
-        the current default for every field it lacks: a new option is off by default, so that
-        is what the older run did."""
-        return {**json.loads(cls().model_dump_json()), **data}
+        the current default for every field it lacks, also inside the nested options
+        (``point_cloud``): a new option is off by default, so that is what the older run did."""
+        def merge(default, given):
+            if not (isinstance(default, dict) and isinstance(given, dict)):
+                return given
+            return {**default, **{k: merge(default.get(k), v) for k, v in given.items()}}
+
+        return merge(json.loads(cls().model_dump_json()), data)
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> PipelineConfig:
