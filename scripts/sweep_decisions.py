@@ -2,8 +2,9 @@
 
 For every CFAR false-alarm probability of the single-frame clouds (``--pfa``;
 `PointCloudOptions.cfar_pfa`), SAA threshold (fraction of the image maximum;
-`PipelineConfig.saa_threshold`) and SAA reach (``--saa-range``, m;
-`PipelineConfig.saa_max_range_m`), with the benchmark's other pipeline settings: the RDM network
+`PipelineConfig.saa_threshold`), SAA reach (``--saa-range``, m;
+`PipelineConfig.saa_max_range_m`) and top of the SAA grid (``--saa-top``, m;
+`PipelineConfig.saa_heights`), with the benchmark's other pipeline settings: the RDM network
 is trained exactly as the benchmark trains it (`fit_rdm`, on the pipeline's inputs without RDM,
 `dreampcd.pipeline.labelled_network_inputs`) on four of the six training sequences of the full
 benchmark, three fitted and the last validating. The other two, train_room_101 and
@@ -18,8 +19,8 @@ the output rule's options, with the line-of-sight test (`PipelineConfig.line_of_
 with it and the height clamp (`PipelineConfig.saa_height_clamp`).
 
     python scripts/sweep_decisions.py SEQUENCES_DIR [--pfa 1e-3,1e-2,3e-2]
-        [--saa 0.35,0.05,0.01] [--saa-range 4,8] [--thresholds 0.3,0.35,0.4,0.5] [--frames N]
-        [--work DIR]
+        [--saa 0.35,0.05,0.01] [--saa-range 4,8] [--saa-top 2.5,3.5]
+        [--thresholds 0.3,0.35,0.4,0.5] [--frames N] [--work DIR]
 
 SEQUENCES_DIR holds the full benchmark's sequences (``scripts/run_benchmark.sh`` makes them).
 The figures of docs/evaluation.md ("Decision settings") come from these options (``--pfa``
@@ -65,6 +66,8 @@ def main() -> None:
                         "default: the benchmark's)")
     parser.add_argument("--pfa", default=None, help="CFAR false-alarm probabilities to try "
                         "(comma list; default: the benchmark's)")
+    parser.add_argument("--saa-top", default=None, help="tops of the SAA grid to try, world "
+                        "height in m (comma list; default: the benchmark's)")
     parser.add_argument("--thresholds", default="0.3,0.35,0.4,0.5")
     parser.add_argument("--frames", type=int, default=None,
                         help="evenly spaced scored frames per held-out sequence, plus the last "
@@ -75,20 +78,25 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     settings = BenchmarkSettings.default(quick=False)
     thresholds = [float(t) for t in args.thresholds.split(",")]
-    print("| CFAR pfa | SAA threshold | SAA reach (m) | rule | CD (m²) | F@0.2 | precision "
-          "| recall | points |")
-    print("|---|---|---|---|---:|---:|---:|---:|---:|")
+    print("| CFAR pfa | SAA threshold | SAA reach (m) | SAA top (m) | rule | CD (m²) | F@0.2 "
+          "| precision | recall | points |")
+    print("|---|---|---|---|---|---:|---:|---:|---:|---:|")
     base = settings.pipeline
     pfas = ([float(p) for p in args.pfa.split(",")] if args.pfa
             else [base.point_cloud.cfar_pfa])
     reaches = ([float(r) for r in args.saa_range.split(",")] if args.saa_range
                else [base.saa_max_range_m])
-    for pfa, saa_threshold, reach in ((p, float(s), r) for p in pfas
-                                      for s in args.saa.split(",") for r in reaches):
+    tops = ([float(t) for t in args.saa_top.split(",")] if args.saa_top
+            else [base.saa_heights[1]])
+    for pfa, saa_threshold, reach, top in ((p, float(s), r, t) for p in pfas
+                                           for s in args.saa.split(",") for r in reaches
+                                           for t in tops):
         config = base.model_copy(update={
             "saa_threshold": saa_threshold, "saa_max_range_m": reach,
+            "saa_heights": (base.saa_heights[0], top),
             "point_cloud": base.point_cloud.model_copy(update={"cfar_pfa": pfa})})
-        path = args.work / f"rdm_pfa{pfa:g}_saa{saa_threshold:g}_reach{reach:g}.pt"
+        path = args.work / (f"rdm_pfa{pfa:g}_saa{saa_threshold:g}_reach{reach:g}"
+                            + (f"_top{top:g}" if top != base.saa_heights[1] else "") + ".pt")
         trained = path.is_file()
         if not trained:
             clouds = {name: labelled_network_inputs(Sequence(args.sequences / name), config)
@@ -124,7 +132,8 @@ def main() -> None:
         for label, scored in rows.items():
             def mean(key, scored=scored):
                 return np.nanmean([np.nan if r[key] is None else r[key] for r in scored])
-            print(f"| {pfa:g} | {saa_threshold:g} | {reach:g} | {label} | {mean('cd'):.3f} "
+            print(f"| {pfa:g} | {saa_threshold:g} | {reach:g} | {top:g} | {label} "
+                  f"| {mean('cd'):.3f} "
                   f"| {mean('fscore@0.2'):.3f} | {mean('precision@0.2'):.2f} "
                   f"| {mean('recall@0.2'):.3f} | {mean('n_output'):.0f} |", flush=True)
 

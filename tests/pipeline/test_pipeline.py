@@ -1,6 +1,7 @@
 import json
 
 import numpy as np
+import pytest
 from reflector_scene import TARGETS
 from scipy.spatial import cKDTree
 
@@ -351,3 +352,12 @@ def test_with_defaults_fills_fields_an_older_file_lacks_also_nested():
     assert filled["point_cloud"]["cfar_pfa"] == 0.5  # what the file says wins
     assert set(filled) == set(current) and set(filled["point_cloud"]) == set(current["point_cloud"])
     PipelineConfig.model_validate(filled)
+
+
+def test_saa_grid_spans_the_configured_heights(reflector_sequence):
+    grid = DreamPCD(PipelineConfig(saa_heights=(0.0, 3.5))).saa_stage(reflector_sequence).grid
+    assert grid.bounds[4:] == (0.0, 3.5)
+    default = DreamPCD(PipelineConfig()).saa_stage(reflector_sequence).grid
+    assert default.bounds[4:] == (-0.2, 2.5) and default.bounds[:4] == grid.bounds[:4]
+    with pytest.raises(ValueError, match="saa_heights"):
+        PipelineConfig(saa_heights=(2.0, 1.0))

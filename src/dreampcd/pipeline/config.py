@@ -43,7 +43,9 @@ class PipelineConfig(BaseModel):
                                "shipped RDM weights were trained with 0.1).")
     saa_bounds: tuple[float, float, float, float, float, float] | None = Field(
         None, description="SAA grid xmin,xmax,ymin,ymax,zmin,zmax (world, m); None: the "
-                          "vertical radar's path grown by saa_max_range_m (z: -0.2..2.5 m).")
+                          "vertical radar's path grown by saa_max_range_m, z: saa_heights.")
+    saa_heights: tuple[float, float] = Field((-0.2, 2.5), description="World height span of "
+                                             "the SAA grid when saa_bounds is None, m.")
     saa_max_range_m: float = Field(3.0, gt=0, description="Farthest voxel an aperture position "
                                    "contributes to, m.")
     saa_step_m: float | None = Field(None, gt=0, description="Aperture resampling step, m "
@@ -105,6 +107,8 @@ class PipelineConfig(BaseModel):
             b = self.saa_bounds
             if not (b[0] < b[1] and b[2] < b[3] and b[4] < b[5]):
                 raise ValueError(f"saa_bounds must be increasing pairs, got {b}")
+        if not self.saa_heights[0] < self.saa_heights[1]:
+            raise ValueError(f"saa_heights must be (lowest, highest), got {self.saa_heights}")
         return self
 
     def uses(self, stage: Stage) -> bool:

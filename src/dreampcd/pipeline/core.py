@@ -125,7 +125,8 @@ class DreamPCD:
         if not cfg.uses("saa") or cfg.vertical_sensor not in sequence.sensors:
             return None
         trajectory = sequence.sensor_trajectory(cfg.vertical_sensor)
-        bounds = cfg.saa_bounds or default_saa_bounds(trajectory, cfg.saa_max_range_m)
+        bounds = cfg.saa_bounds or default_saa_bounds(trajectory, cfg.saa_max_range_m,
+                                                      cfg.saa_heights)
         grid = VoxelGrid(tuple(bounds), cfg.saa_voxel_m)
         return SyntheticApertureStage(
             sequence.radar_config(cfg.vertical_sensor), trajectory, grid,
