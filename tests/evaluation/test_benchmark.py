@@ -233,6 +233,11 @@ def test_reuse_keys_separate_network_inputs_from_the_output_rule():
     assert threshold["pipeline_without_rdm"] == base["pipeline_without_rdm"]
     assert threshold["pipeline"] != base["pipeline"]
     assert reach["pipeline_inputs"] != base["pipeline_inputs"]
+    # the key tuples name real settings (a misspelt name would silently key on nothing)
+    from dreampcd.evaluation.benchmark import _OUTPUT_RULE, _RDM_STAGE
+    from dreampcd.pipeline import PipelineConfig
+
+    assert set(_RDM_STAGE) | set(_OUTPUT_RULE) <= set(PipelineConfig.model_fields)
 
 
 def test_sequence_group_rules(tmp_path):

@@ -313,7 +313,7 @@ def output_cloud(nca: PointCloud, saa: PointCloud | None, threshold: float, saa_
             kept_saa = _saa_part(saa.select(np.isfinite(dist)))
     if config.saa_height_clamp and kept_saa is not None and len(kept_saa) and len(clean):
         xyz = clean.xyz.copy()
-        np.clip(xyz[:, 2], kept_saa.xyz[:, 2].min(), kept_saa.xyz[:, 2].max(), out=xyz[:, 2])
+        xyz[:, 2] = np.clip(xyz[:, 2], kept_saa.xyz[:, 2].min(), kept_saa.xyz[:, 2].max())
         clean = PointCloud(xyz, clean.attributes, clean.frame)
     parts = [clean.with_attributes(source=SOURCE_NCA)]
     if kept_saa is not None:
