@@ -122,7 +122,10 @@ def main() -> None:
                         rows.setdefault("w/o RDM (outlier removal)", []).append(
                             score(frame.output, ref, settings.protocol))
                     for t in thresholds:
-                        for rule, (suffix, options) in ((r, o) for r in rules for o in OPTIONS):
+                        # the clamp needs SAA points: with the SAA left out it changes nothing
+                        for rule, (suffix, options) in (
+                                (r, o) for r in rules for o in OPTIONS
+                                if not (without and o[1]["saa_height_clamp"])):
                             label = (f"RDM {t:g}, SAA left out" if without else
                                      f"RDM {t:g}, SAA points by {rule}") + suffix
                             rule_config = config.model_copy(update=options)

@@ -216,7 +216,8 @@ class _FakeSeq:
 
 def test_reuse_keys_separate_network_inputs_from_the_output_rule():
     """The network depends on the settings that shape its inputs only; the pipeline without RDM
-    also on the output rule it shares (the height clamp), not on the network's threshold."""
+    also on the output rule it shares (the height clamp, outlier removal), not on the network's
+    threshold."""
     from dreampcd.evaluation.benchmark import _comparable
 
     def keys(**update):
@@ -228,6 +229,9 @@ def test_reuse_keys_separate_network_inputs_from_the_output_rule():
     clamp = keys(saa_height_clamp=not base["pipeline"]["saa_height_clamp"])
     threshold = keys(rdm_threshold=0.45)
     reach = keys(saa_max_range_m=5.0)
+    outliers = keys(outlier_std_ratio=2.0)
+    assert outliers["pipeline_inputs"] == base["pipeline_inputs"]
+    assert outliers["pipeline_without_rdm"] != base["pipeline_without_rdm"]
     assert clamp["pipeline_inputs"] == base["pipeline_inputs"]
     assert clamp["pipeline_without_rdm"] != base["pipeline_without_rdm"]
     assert threshold["pipeline_without_rdm"] == base["pipeline_without_rdm"]

@@ -197,6 +197,23 @@ def test_labelled_network_inputs_match_the_written_and_labelled_files(wall_seque
     assert clouds[-1].labels.sum() > 0 and (clouds[-1].saa["label"] > 0).any()
 
 
+def test_network_inputs_do_not_depend_on_the_output_rule(wall_sequence):
+    """The benchmark reuses a trained network across output-rule changes (its ``--reuse`` key
+    leaves `_OUTPUT_RULE` out): that holds only if those settings leave the inputs unchanged."""
+    from dreampcd.evaluation.benchmark import _OUTPUT_RULE
+    from dreampcd.pipeline import labelled_network_inputs
+
+    cfg = _config()
+    other = cfg.model_copy(update={"saa_height_clamp": not cfg.saa_height_clamp,
+                                   "outlier_neighbours": 3, "outlier_std_ratio": 0.2})
+    assert {k for k in _OUTPUT_RULE if getattr(other, k) != getattr(cfg, k)} == set(_OUTPUT_RULE)
+    for a, b in zip(labelled_network_inputs(wall_sequence, cfg),
+                    labelled_network_inputs(wall_sequence, other), strict=True):
+        for mine, theirs in ((a.nca, b.nca), (a.saa, b.saa)):
+            np.testing.assert_array_equal(mine.xyz, theirs.xyz)
+            np.testing.assert_array_equal(mine["label"], theirs["label"])
+
+
 def test_saa_points_are_every_voxel_above_the_threshold_unless_local_max(reflector_sequence):
     stop = int(reflector_sequence.frame_numbers("1843_azi")[2]) + 1
     clouds = {lm: list(DreamPCD(_config(without=("rdm",), saa_local_max=lm))

@@ -187,7 +187,9 @@ MODEL_DEPENDS = {"rpdnet": _TRAINED[1:], "millipcd": _TRAINED[1:], "radarhd": _T
 _RDM_STAGE = ("weights", "rdm_threshold", "rdm_threshold_without_saa", "fusion",
               "fusion_voxel_m", "rdm_points_per_frame", "saa_points", "saa_confirm_radius_m",
               "line_of_sight", "line_of_sight_confidence")
-_OUTPUT_RULE = ("saa_height_clamp",)  # the output rule's settings that apply without RDM too
+# the output rule's settings that apply without RDM too (the network's inputs are the clouds
+# before any output rule)
+_OUTPUT_RULE = ("saa_height_clamp", "outlier_neighbours", "outlier_std_ratio")
 
 
 def _comparable(settings: dict) -> dict:
