@@ -3,8 +3,10 @@
 For every CFAR false-alarm probability of the single-frame clouds (``--pfa``;
 `PointCloudOptions.cfar_pfa`), SAA threshold (fraction of the image maximum;
 `PipelineConfig.saa_threshold`), SAA reach (``--saa-range``, m;
-`PipelineConfig.saa_max_range_m`) and top of the SAA grid (``--saa-top``, m;
-`PipelineConfig.saa_heights`), with the benchmark's other pipeline settings: the RDM network
+`PipelineConfig.saa_max_range_m`), top of the SAA grid (``--saa-top``, m;
+`PipelineConfig.saa_heights`) and horizontal half-angle of the SAA's field-of-view mask
+(``--saa-fov``, degrees; the board elevation of `PipelineConfig.saa_fov_deg`, the vertical radar
+lying on its side), with the benchmark's other pipeline settings: the RDM network
 is trained exactly as the benchmark trains it (`fit_rdm`, on the pipeline's inputs without RDM,
 `dreampcd.pipeline.labelled_network_inputs`) on four of the six training sequences of the full
 benchmark, three fitted and the last validating. The other two, train_room_101 and
@@ -19,7 +21,7 @@ the output rule's options, with the line-of-sight test (`PipelineConfig.line_of_
 with it and the height clamp (`PipelineConfig.saa_height_clamp`).
 
     python scripts/sweep_decisions.py SEQUENCES_DIR [--pfa 1e-3,1e-2,3e-2]
-        [--saa 0.35,0.05,0.01] [--saa-range 4,8] [--saa-top 2.5,3.5]
+        [--saa 0.35,0.05,0.01] [--saa-range 4,8] [--saa-top 2.5,3.5] [--saa-fov 20,30]
         [--thresholds 0.3,0.35,0.4,0.5] [--frames N] [--work DIR]
 
 SEQUENCES_DIR holds the full benchmark's sequences (``scripts/run_benchmark.sh`` makes them).
@@ -68,6 +70,9 @@ def main() -> None:
                         "(comma list; default: the benchmark's)")
     parser.add_argument("--saa-top", default=None, help="tops of the SAA grid to try, world "
                         "height in m (comma list; default: the benchmark's)")
+    parser.add_argument("--saa-fov", default=None, help="horizontal half-angles of the SAA's "
+                        "field-of-view mask to try, degrees (comma list; default: the "
+                        "benchmark's)")
     parser.add_argument("--thresholds", default="0.3,0.35,0.4,0.5")
     parser.add_argument("--frames", type=int, default=None,
                         help="evenly spaced scored frames per held-out sequence, plus the last "
@@ -78,9 +83,9 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     settings = BenchmarkSettings.default(quick=False)
     thresholds = [float(t) for t in args.thresholds.split(",")]
-    print("| CFAR pfa | SAA threshold | SAA reach (m) | SAA top (m) | rule | CD (m²) | F@0.2 "
-          "| precision | recall | points |")
-    print("|---|---|---|---|---|---:|---:|---:|---:|---:|")
+    print("| CFAR pfa | SAA threshold | SAA reach (m) | SAA top (m) | SAA FoV (°) | rule "
+          "| CD (m²) | F@0.2 | precision | recall | points |")
+    print("|---|---|---|---|---|---|---:|---:|---:|---:|---:|")
     base = settings.pipeline
     pfas = ([float(p) for p in args.pfa.split(",")] if args.pfa
             else [base.point_cloud.cfar_pfa])
@@ -88,15 +93,18 @@ def main() -> None:
                else [base.saa_max_range_m])
     tops = ([float(t) for t in args.saa_top.split(",")] if args.saa_top
             else [base.saa_heights[1]])
-    for pfa, saa_threshold, reach, top in ((p, float(s), r, t) for p in pfas
-                                           for s in args.saa.split(",") for r in reaches
-                                           for t in tops):
+    fovs = ([float(f) for f in args.saa_fov.split(",")] if args.saa_fov
+            else [base.saa_fov_deg[1]])
+    for pfa, saa_threshold, reach, top, fov in (
+            (p, float(s), r, t, f) for p in pfas for s in args.saa.split(",")
+            for r in reaches for t in tops for f in fovs):
         config = base.model_copy(update={
             "saa_threshold": saa_threshold, "saa_max_range_m": reach,
-            "saa_heights": (base.saa_heights[0], top),
+            "saa_heights": (base.saa_heights[0], top), "saa_fov_deg": (base.saa_fov_deg[0], fov),
             "point_cloud": base.point_cloud.model_copy(update={"cfar_pfa": pfa})})
         path = args.work / (f"rdm_pfa{pfa:g}_saa{saa_threshold:g}_reach{reach:g}"
-                            + (f"_top{top:g}" if top != base.saa_heights[1] else "") + ".pt")
+                            + (f"_top{top:g}" if top != base.saa_heights[1] else "")
+                            + (f"_fov{fov:g}" if fov != base.saa_fov_deg[1] else "") + ".pt")
         trained = path.is_file()
         if not trained:
             clouds = {name: labelled_network_inputs(Sequence(args.sequences / name), config)
@@ -135,7 +143,7 @@ def main() -> None:
         for label, scored in rows.items():
             def mean(key, scored=scored):
                 return np.nanmean([np.nan if r[key] is None else r[key] for r in scored])
-            print(f"| {pfa:g} | {saa_threshold:g} | {reach:g} | {top:g} | {label} "
+            print(f"| {pfa:g} | {saa_threshold:g} | {reach:g} | {top:g} | {fov:g} | {label} "
                   f"| {mean('cd'):.3f} "
                   f"| {mean('fscore@0.2'):.3f} | {mean('precision@0.2'):.2f} "
                   f"| {mean('recall@0.2'):.3f} | {mean('n_output'):.0f} |", flush=True)

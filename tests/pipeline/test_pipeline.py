@@ -371,6 +371,22 @@ def test_with_defaults_fills_fields_an_older_file_lacks_also_nested():
     PipelineConfig.model_validate(filled)
 
 
+def test_saa_field_of_view_is_the_configured_one(reflector_sequence):
+    """A wider mask lets every aperture position reach more voxels: the voxels the default
+    6 dB beam reaches, and more (contributions counted per voxel)."""
+    counts = {}
+    for fov in ((50.0, 20.0), (50.0, 40.0)):
+        pipeline = DreamPCD(PipelineConfig(saa_fov_deg=fov))
+        stage = pipeline.saa_stage(reflector_sequence)
+        assert (stage.projector.fov.azimuth_deg, stage.projector.fov.elevation_deg) == fov
+        for _, t, cube in reflector_sequence.iter_cubes("1843_ele"):
+            stage.push(t, cube)
+        stage.flush()
+        counts[fov] = stage.projector.counts() > 0
+    narrow, wide = counts[(50.0, 20.0)], counts[(50.0, 40.0)]
+    assert narrow.any() and not (narrow & ~wide).any() and wide.sum() > 1.2 * narrow.sum()
+
+
 def test_saa_grid_spans_the_configured_heights(reflector_sequence):
     grid = DreamPCD(PipelineConfig(saa_heights=(0.0, 3.5))).saa_stage(reflector_sequence).grid
     assert grid.bounds[4:] == (0.0, 3.5)

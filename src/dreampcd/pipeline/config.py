@@ -48,6 +48,10 @@ class PipelineConfig(BaseModel):
                                              "the SAA grid when saa_bounds is None, m.")
     saa_max_range_m: float = Field(3.0, gt=0, description="Farthest voxel an aperture position "
                                    "contributes to, m.")
+    saa_fov_deg: tuple[float, float] = Field(
+        (50.0, 20.0), description="Half-angles (azimuth, elevation) of the SAA's field-of-view "
+        "mask in the vertical radar's board frame, degrees; the default is the AWR1843BOOST's "
+        "6 dB beam. Mounted vertically, the board's elevation is the horizontal direction.")
     saa_step_m: float | None = Field(None, gt=0, description="Aperture resampling step, m "
                                      "(None: a quarter wavelength).")
     saa_threshold: float = Field(0.35, ge=0, le=1, description="SAA voxels kept above this "

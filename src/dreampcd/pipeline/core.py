@@ -131,7 +131,8 @@ class DreamPCD:
         return SyntheticApertureStage(
             sequence.radar_config(cfg.vertical_sensor), trajectory, grid,
             max_range_m=cfg.saa_max_range_m, threshold=cfg.saa_threshold, step_m=cfg.saa_step_m,
-            oversample=cfg.saa_oversample, device=cfg.device, local_max=cfg.saa_local_max)
+            oversample=cfg.saa_oversample, device=cfg.device, local_max=cfg.saa_local_max,
+            fov_deg=cfg.saa_fov_deg)
 
     def _fusion(self):
         cfg = self.config
