@@ -6,7 +6,9 @@ For every CFAR false-alarm probability of the single-frame clouds (``--pfa``;
 `PipelineConfig.saa_max_range_m`), top of the SAA grid (``--saa-top``, m;
 `PipelineConfig.saa_heights`) and horizontal half-angle of the SAA's field-of-view mask
 (``--saa-fov``, degrees; the board elevation of `PipelineConfig.saa_fov_deg`, the vertical radar
-lying on its side), with the benchmark's other pipeline settings: the RDM network
+lying on its side), and the cross-range half-angle of the training labels (``--label-angle``,
+degrees; ``cross_range_deg`` of `labelled_network_inputs`, 0: the fixed radius), with the
+benchmark's other pipeline settings: the RDM network
 is trained exactly as the benchmark trains it (`fit_rdm`, on the pipeline's inputs without RDM,
 `dreampcd.pipeline.labelled_network_inputs`) on four of the six training sequences of the full
 benchmark, three fitted and the last validating. The other two, train_room_101 and
@@ -22,6 +24,7 @@ with it and the height clamp (`PipelineConfig.saa_height_clamp`).
 
     python scripts/sweep_decisions.py SEQUENCES_DIR [--pfa 1e-3,1e-2,3e-2]
         [--saa 0.35,0.05,0.01] [--saa-range 4,8] [--saa-top 2.5,3.5] [--saa-fov 20,30]
+        [--label-angle 0,4]
         [--thresholds 0.3,0.35,0.4,0.5] [--frames N] [--work DIR]
 
 SEQUENCES_DIR holds the full benchmark's sequences (``scripts/run_benchmark.sh`` makes them).
@@ -73,6 +76,9 @@ def main() -> None:
     parser.add_argument("--saa-fov", default=None, help="horizontal half-angles of the SAA's "
                         "field-of-view mask to try, degrees (comma list; default: the "
                         "benchmark's)")
+    parser.add_argument("--label-angle", default="0", help="cross-range half-angles of the "
+                        "NCA points' training labels to try, degrees (comma list; 0: the "
+                        "fixed radius of the benchmark)")
     parser.add_argument("--thresholds", default="0.3,0.35,0.4,0.5")
     parser.add_argument("--frames", type=int, default=None,
                         help="evenly spaced scored frames per held-out sequence, plus the last "
@@ -83,9 +89,9 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     settings = BenchmarkSettings.default(quick=False)
     thresholds = [float(t) for t in args.thresholds.split(",")]
-    print("| CFAR pfa | SAA threshold | SAA reach (m) | SAA top (m) | SAA FoV (°) | rule "
-          "| CD (m²) | F@0.2 | precision | recall | points |")
-    print("|---|---|---|---|---|---|---:|---:|---:|---:|---:|")
+    print("| CFAR pfa | SAA threshold | SAA reach (m) | SAA top (m) | SAA FoV (°) "
+          "| label angle (°) | rule | CD (m²) | F@0.2 | precision | recall | points |")
+    print("|---|---|---|---|---|---|---|---:|---:|---:|---:|---:|")
     base = settings.pipeline
     pfas = ([float(p) for p in args.pfa.split(",")] if args.pfa
             else [base.point_cloud.cfar_pfa])
@@ -95,19 +101,22 @@ def main() -> None:
             else [base.saa_heights[1]])
     fovs = ([float(f) for f in args.saa_fov.split(",")] if args.saa_fov
             else [base.saa_fov_deg[1]])
-    for pfa, saa_threshold, reach, top, fov in (
-            (p, float(s), r, t, f) for p in pfas for s in args.saa.split(",")
-            for r in reaches for t in tops for f in fovs):
+    angles = [float(a) for a in args.label_angle.split(",")]
+    for pfa, saa_threshold, reach, top, fov, angle in (
+            (p, float(s), r, t, f, a) for p in pfas for s in args.saa.split(",")
+            for r in reaches for t in tops for f in fovs for a in angles):
         config = base.model_copy(update={
             "saa_threshold": saa_threshold, "saa_max_range_m": reach,
             "saa_heights": (base.saa_heights[0], top), "saa_fov_deg": (base.saa_fov_deg[0], fov),
             "point_cloud": base.point_cloud.model_copy(update={"cfar_pfa": pfa})})
         path = args.work / (f"rdm_pfa{pfa:g}_saa{saa_threshold:g}_reach{reach:g}"
                             + (f"_top{top:g}" if top != base.saa_heights[1] else "")
-                            + (f"_fov{fov:g}" if fov != base.saa_fov_deg[1] else "") + ".pt")
+                            + (f"_fov{fov:g}" if fov != base.saa_fov_deg[1] else "")
+                            + (f"_label{angle:g}" if angle else "") + ".pt")
         trained = path.is_file()
         if not trained:
-            clouds = {name: labelled_network_inputs(Sequence(args.sequences / name), config)
+            clouds = {name: labelled_network_inputs(Sequence(args.sequences / name), config,
+                                                    cross_range_deg=angle)
                       for name in (*FIT, VALIDATE)}
             fit_rdm([clouds[n] for n in FIT], clouds[VALIDATE], path, settings.training,
                     progress=False)
@@ -143,7 +152,8 @@ def main() -> None:
         for label, scored in rows.items():
             def mean(key, scored=scored):
                 return np.nanmean([np.nan if r[key] is None else r[key] for r in scored])
-            print(f"| {pfa:g} | {saa_threshold:g} | {reach:g} | {top:g} | {fov:g} | {label} "
+            print(f"| {pfa:g} | {saa_threshold:g} | {reach:g} | {top:g} | {fov:g} | {angle:g} "
+                  f"| {label} "
                   f"| {mean('cd'):.3f} "
                   f"| {mean('fscore@0.2'):.3f} | {mean('precision@0.2'):.2f} "
                   f"| {mean('recall@0.2'):.3f} | {mean('n_output'):.0f} |", flush=True)

@@ -197,6 +197,31 @@ def test_labelled_network_inputs_match_the_written_and_labelled_files(wall_seque
     assert clouds[-1].labels.sum() > 0 and (clouds[-1].saa["label"] > 0).any()
 
 
+def test_cross_range_labels_grow_with_range_for_nca_points_only(wall_sequence):
+    """``cross_range_deg``: an NCA point's radius is max(radius, range x sin(angle)). Points near
+    their origin and every SAA point keep their label; the far ones can only become clean
+    (the coarser thinning for a larger radius never loses a LiDAR point within the smaller)."""
+    from dreampcd.pipeline import labelled_network_inputs
+    from dreampcd.pipeline.core import ORIGIN_ATTRIBUTES
+    from dreampcd.rdm.labels import default_label_radius
+
+    cfg = _config(point_cloud={"cfar_pfa": 0.03})  # the benchmark's detector: far detections
+    radius = default_label_radius(wall_sequence.radar_config("1843_azi"))
+    fixed = labelled_network_inputs(wall_sequence, cfg)
+    grown = labelled_network_inputs(wall_sequence, cfg, cross_range_deg=7.0)
+    gained = 0
+    for a, b in zip(fixed, grown, strict=True):
+        np.testing.assert_array_equal(a.saa["label"], b.saa["label"])
+        origin = np.stack([a.nca[k] for k in ORIGIN_ATTRIBUTES], axis=1)
+        near = np.linalg.norm(a.nca.xyz - origin, axis=1) * np.sin(np.radians(7.0)) <= radius
+        np.testing.assert_array_equal(a.nca["label"][near], b.nca["label"][near])
+        assert (b.nca["label"] >= a.nca["label"]).all()
+        gained += int((b.nca["label"] > a.nca["label"]).sum())
+    assert gained > 0
+    with pytest.raises(ValueError, match="cross_range_deg"):
+        labelled_network_inputs(wall_sequence, cfg, cross_range_deg=90.0)
+
+
 def test_network_inputs_do_not_depend_on_the_output_rule(wall_sequence):
     """The benchmark reuses a trained network across output-rule changes (its ``--reuse`` key
     leaves `_OUTPUT_RULE` out): that holds only if those settings leave the inputs unchanged."""

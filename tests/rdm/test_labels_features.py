@@ -43,6 +43,28 @@ def test_earliest_lidar_times_gives_causal_labels():
     assert list(got <= 1.5) == [False, True, False]
 
 
+def test_earliest_lidar_times_with_one_radius_per_point_match_brute_force():
+    """Radii spanning four doublings (each searched in its own thinning of the LiDAR points);
+    the LiDAR points (a jittered 2 m grid, at least 1 m apart) are sparse enough that no
+    thinning (voxels of at most 0.4 m here) merges two of them."""
+    rng = np.random.default_rng(3)
+    grid = np.stack(np.meshgrid(*[np.arange(5) * 2.0] * 3, indexing="ij"), -1).reshape(-1, 3)
+    lidar = grid + rng.uniform(-0.5, 0.5, grid.shape)
+    lidar_t = rng.uniform(0, 5, len(lidar))
+    radar = lidar[rng.integers(0, len(lidar), 400)] + rng.normal(0, 0.8, (400, 3))
+    radius = rng.uniform(0.2, 3.0, 400)
+    got = earliest_lidar_times(radar, lidar, lidar_t, radius)
+    d = np.linalg.norm(radar[:, None] - lidar[None], axis=2)
+    want = np.where(d <= radius[:, None], lidar_t[None], np.inf).min(axis=1)
+    np.testing.assert_array_equal(got, want)
+    assert np.isfinite(want).mean() > 0.3 and np.isinf(want).any()
+    # one radius for all is the scalar call
+    np.testing.assert_array_equal(earliest_lidar_times(radar, lidar, lidar_t, np.full(400, 0.7)),
+                                  earliest_lidar_times(radar, lidar, lidar_t, 0.7))
+    with pytest.raises(ValueError, match="radius"):
+        earliest_lidar_times(radar, lidar, lidar_t, np.zeros(400))
+
+
 def _random_clouds(seed: int, n: int, m: int, min_intensity: float):
     """An NCA-like cloud of n points and an SAA-like cloud of m points in a 3 m cube."""
     rng = np.random.default_rng(seed)

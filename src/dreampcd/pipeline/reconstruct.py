@@ -24,11 +24,13 @@ import pickle
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from dreampcd._io import atomic_write_bytes, atomic_write_text
 from dreampcd._progress import progress_bar
 from dreampcd.errors import ConfigError, FormatError
 from dreampcd.pipeline.config import PipelineConfig
-from dreampcd.pipeline.core import DreamPCD, PipelineFrame, PipelineRun
+from dreampcd.pipeline.core import ORIGIN_ATTRIBUTES, DreamPCD, PipelineFrame, PipelineRun
 
 STATE_FILE = "state.pkl"
 SETTINGS_FILE = "pipeline.json"
@@ -150,14 +152,19 @@ def write_network_inputs(sequence, config: PipelineConfig | None = None, name: s
 
 
 def labelled_network_inputs(sequence, config: PipelineConfig | None = None,
-                            radius: float | None = None, progress: bool = False) -> list:
+                            radius: float | None = None, progress: bool = False,
+                            cross_range_deg: float = 0.0) -> list:
     """What the RDM network sees at every frame, labelled from the LiDAR, in memory: one
     `dreampcd.rdm.data.LabelledCloud` per horizontal frame (the accumulated NCA cloud with a
     ``label`` attribute, and the SAA cloud with its own), the same clouds and labels as
     `write_network_inputs` followed by `dreampcd.rdm.labels.label_sequence`, without writing
     into the sequence folder. Labels are causal: a point of the frame at time t is clean when a
     LiDAR point of a scan taken at or before t lies within ``radius`` (default
-    `dreampcd.rdm.labels.default_label_radius` of the horizontal radar)."""
+    `dreampcd.rdm.labels.default_label_radius` of the horizontal radar). With
+    ``cross_range_deg`` > 0 an NCA point's radius grows with its range r from where it was
+    detected, to ``max(radius, r sin(cross_range_deg))``: the across-range half-width of the
+    horizontal radar's resolution cell (about 7 degrees for 8 virtual channels) instead of its
+    range bins. SAA points keep ``radius``."""
     from dreampcd.rdm.data import LabelledCloud
     from dreampcd.rdm.labels import default_label_radius, earliest_lidar_times, world_lidar_points
 
@@ -169,11 +176,19 @@ def labelled_network_inputs(sequence, config: PipelineConfig | None = None,
     if len(lidar_xyz) == 0:
         raise FormatError(f"{seq.path}: no LiDAR points to label the network inputs with")
 
-    def labelled(cloud, t):
-        earliest = earliest_lidar_times(cloud.xyz, lidar_xyz, lidar_time, radius)
+    if not 0.0 <= cross_range_deg < 90.0:
+        raise ValueError(f"cross_range_deg must be in [0, 90) degrees, got {cross_range_deg}")
+    sin_cross = float(np.sin(np.radians(cross_range_deg)))
+
+    def labelled(cloud, t, grows=False):
+        r = radius
+        if grows and sin_cross > 0 and len(cloud):
+            origin = np.stack([cloud[a] for a in ORIGIN_ATTRIBUTES], axis=1)
+            r = np.maximum(radius, np.linalg.norm(cloud.xyz - origin, axis=1) * sin_cross)
+        earliest = earliest_lidar_times(cloud.xyz, lidar_xyz, lidar_time, r)
         return cloud.with_attributes(label=(earliest <= t).astype("float32"))
 
-    return [LabelledCloud(labelled(f.nca, f.time_s),
+    return [LabelledCloud(labelled(f.nca, f.time_s, grows=True),
                           labelled(f.saa, f.time_s) if f.saa is not None else None,
                           f"{Path(seq.path).name}/frame_{f.frame_number}")
             for f in _frames_without_rdm(seq, config, progress)]

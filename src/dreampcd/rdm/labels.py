@@ -58,19 +58,53 @@ def label_points(radar_cloud: PointCloud, lidar_cloud: PointCloud | np.ndarray, 
 
 
 def earliest_lidar_times(radar_xyz: np.ndarray, lidar_xyz: np.ndarray, lidar_time: np.ndarray,
-                         radius: float) -> np.ndarray:
+                         radius: float | np.ndarray) -> np.ndarray:
     """float64 (N,): for each radar point, the earliest time of a LiDAR point within ``radius``
     (``inf`` when none). A radar point of a frame at time t is clean iff this is <= t, which gives
-    causal labels for every frame from one neighbour search."""
+    causal labels for every frame from one neighbour search.
+
+    ``radius``: metres, one for every point or float (N,) one per point. Points whose radius is
+    2^k to 2^(k+1) times the smallest (k >= 1) are searched in the LiDAR points thinned to
+    voxels of a quarter of 2^k times the smallest radius (earliest point per voxel, as
+    `world_lidar_points` thins for the smallest), so that a large radius does not pair a point
+    with thousands of LiDAR points."""
     n = len(radar_xyz)
     out = np.full(n, np.inf)
     if n == 0 or len(lidar_xyz) == 0:
         return out
-    pairs = cKDTree(np.asarray(radar_xyz, np.float64)).sparse_distance_matrix(
-        cKDTree(np.asarray(lidar_xyz, np.float64)), radius, output_type="ndarray")
-    if len(pairs):
-        np.minimum.at(out, pairs["i"].astype(np.int64), lidar_time[pairs["j"].astype(np.int64)])
+    radar_xyz = np.asarray(radar_xyz, np.float64)
+    lidar_xyz = np.asarray(lidar_xyz, np.float64)
+    lidar_time = np.asarray(lidar_time, np.float64)
+    radii = np.broadcast_to(np.asarray(radius, np.float64), (n,))
+    smallest = float(radii.min())
+    if not smallest > 0:
+        raise ValueError(f"radius must be > 0 metres, got {smallest}")
+    bucket = np.floor(np.log2(radii / smallest) + 1e-9).astype(np.int64)
+    for b in np.unique(bucket):
+        rows = np.flatnonzero(bucket == b)
+        if b == 0:
+            xyz, times = lidar_xyz, lidar_time
+        else:
+            xyz, times = _thin_earliest(lidar_xyz, lidar_time, smallest * 2.0 ** b / 4)
+        pairs = cKDTree(radar_xyz[rows]).sparse_distance_matrix(
+            cKDTree(xyz), float(radii[rows].max()), output_type="ndarray")
+        if len(pairs):
+            i, j = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+            near = pairs["v"] <= radii[rows][i]
+            np.minimum.at(out, rows[i[near]], times[j[near]])
     return out
+
+
+def _thin_earliest(xyz: np.ndarray, times: np.ndarray, voxel_size: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The earliest point of every voxel of edge ``voxel_size``, and its time."""
+    keys = np.floor(xyz / voxel_size).astype(np.int64)
+    order = np.lexsort((times, keys[:, 2], keys[:, 1], keys[:, 0]))
+    k = keys[order]
+    first = np.ones(len(order), bool)
+    first[1:] = np.any(k[1:] != k[:-1], axis=1)
+    chosen = order[first]
+    return xyz[chosen], times[chosen]
 
 
 def world_lidar_points(sequence, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
@@ -93,15 +127,7 @@ def world_lidar_points(sequence, voxel_size: float) -> tuple[np.ndarray, np.ndar
         point_times.append(np.full(len(cloud), float(t)))
     if not points:
         return np.zeros((0, 3)), np.zeros(0)
-    xyz = np.concatenate(points)
-    tt = np.concatenate(point_times)
-    keys = np.floor(xyz / voxel_size).astype(np.int64)
-    order = np.lexsort((tt, keys[:, 2], keys[:, 1], keys[:, 0]))
-    k = keys[order]
-    first = np.ones(len(order), bool)
-    first[1:] = np.any(k[1:] != k[:-1], axis=1)
-    chosen = order[first]
-    return xyz[chosen], tt[chosen]
+    return _thin_earliest(np.concatenate(points), np.concatenate(point_times), voxel_size)
 
 
 def label_sequence(path: str | os.PathLike, radius: float | None = None, name: str | None = None,
