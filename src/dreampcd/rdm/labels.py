@@ -9,7 +9,10 @@ radar's precise dimension: a real reflector's detection lies within half a bin o
 plus LiDAR noise and pose error of a few centimetres, which two bins cover. The angular
 resolution (about 14 degrees, over a metre of cross range at 5 m) is far too coarse to use: a
 radius that large would call most multipath ghosts clean, because ghosts typically appear a
-metre or more behind a real surface. The radius is a parameter wherever labels are made.
+metre or more behind a real surface. The radius is a parameter wherever labels are made, and
+`dreampcd.pipeline.labelled_network_inputs` can grow it with range for the NCA points
+(``cross_range_deg``). Grown at 4 or 7 degrees, the benchmark's held-out CD rose
+(docs/evaluation.md, "Decision settings").
 """
 
 from __future__ import annotations
