@@ -28,22 +28,23 @@ class SyntheticApertureStage:
 
     config: the (vertical) radar. trajectory: its ``world_T_sensor``. grid: world voxel grid.
     threshold: fraction of the image maximum above which voxels become points.
-    fov_deg: half-angles (azimuth, elevation) of the field-of-view mask in the board frame.
     local_max: keep only voxels that are the maximum of their 3x3x3 neighbourhood (off by
     default: the paper thresholds the voxels, and on a 0.1-0.2 m grid the local-maximum rule
     keeps a handful of isolated peaks of each surface instead of the surface).
+    fov_deg: half-angles (azimuth, elevation) of the field-of-view mask in the board frame
+    (None: `FieldOfView`'s, the 6 dB beam).
     """
 
     def __init__(self, config: RadarConfig, trajectory: Trajectory, grid: VoxelGrid,
                  max_range_m: float = 4.0, threshold: float = 0.35, step_m: float | None = None,
                  oversample: int = 4, device: str = "cpu", local_max: bool = False,
-                 fov_deg: tuple[float, float] = (50.0, 20.0)) -> None:
+                 fov_deg: tuple[float, float] | None = None) -> None:
         self.config = config
         self.grid = grid
         self.oversample = int(oversample)
         self.axis = RangeAxis.from_config(config, self.oversample)
         self.resampler = DistanceResampler(config, trajectory, step_m=step_m)
-        fov = FieldOfView(*fov_deg, max_range_m=max_range_m)
+        fov = FieldOfView(*(fov_deg or ()), max_range_m=max_range_m)
         self.projector = BackProjector(grid, self.axis, fov, device=device)
         self.threshold = ThresholdOptions(method="relative", threshold=threshold,
                                           local_max=local_max)
