@@ -19,8 +19,9 @@ pipeline without RDM (statistical outlier removal of the NCA and of the SAA poin
 the network at each decision threshold, its SAA points chosen by the network
 (`saa_points="network"`, the default) or by outlier removal, and with the SAA cloud left out of
 the network's input and of the output (data without a vertical radar); each of those without
-the output rule's options, with the line-of-sight test (`PipelineConfig.line_of_sight`), and
-with it and the height clamp (`PipelineConfig.saa_height_clamp`).
+the output rule's options, with the line-of-sight test (`PipelineConfig.line_of_sight`), with
+it and the height clamp (`PipelineConfig.saa_height_clamp`), and with both and hole filling
+from p 0.15 (`PipelineConfig.fill_threshold`).
 
     python scripts/sweep_decisions.py SEQUENCES_DIR [--pfa 1e-3,1e-2,3e-2]
         [--saa 0.35,0.05,0.01] [--saa-range 4,8] [--saa-top 2.5,3.5] [--saa-fov 20,30]
@@ -58,9 +59,13 @@ VALIDATE = "train_room_105"
 
 
 # the output rule's options compared: label suffix, PipelineConfig fields
-OPTIONS = (("", {"line_of_sight": False, "saa_height_clamp": False}),
-           (", line of sight", {"line_of_sight": True, "saa_height_clamp": False}),
-           (", line of sight, height clamp", {"line_of_sight": True, "saa_height_clamp": True}))
+OPTIONS = (("", {"line_of_sight": False, "saa_height_clamp": False, "fill_threshold": None}),
+           (", line of sight", {"line_of_sight": True, "saa_height_clamp": False,
+                                "fill_threshold": None}),
+           (", line of sight, height clamp", {"line_of_sight": True, "saa_height_clamp": True,
+                                              "fill_threshold": None}),
+           (", line of sight, height clamp, hole filling 0.15",
+            {"line_of_sight": True, "saa_height_clamp": True, "fill_threshold": 0.15}))
 
 
 def main() -> None:
@@ -139,10 +144,12 @@ def main() -> None:
                         rows.setdefault("w/o RDM (outlier removal)", []).append(
                             score(frame.output, ref, settings.protocol))
                     for t in thresholds:
-                        # the clamp needs SAA points: with the SAA left out it changes nothing
+                        # the clamp needs SAA points: with the SAA left out its row would
+                        # repeat the one before (hole filling is printed)
                         for rule, (suffix, options) in (
                                 (r, o) for r in rules for o in OPTIONS
-                                if not (without and o[1]["saa_height_clamp"])):
+                                if not (without and o[1]["saa_height_clamp"]
+                                        and not o[1]["fill_threshold"])):
                             label = (f"RDM {t:g}, SAA left out" if without else
                                      f"RDM {t:g}, SAA points by {rule}") + suffix
                             rule_config = config.model_copy(update=options)

@@ -1,4 +1,5 @@
-"""The output rule's height clamp: NCA heights into the span of the kept SAA points."""
+"""The output rule's height clamp (NCA heights into the span of the kept SAA points) and its
+hole filling."""
 
 import numpy as np
 
@@ -39,3 +40,34 @@ def test_height_clamp_needs_saa_points():
     none_kept = output_cloud(nca, saa.with_attributes(probability=np.zeros(4)), 0.5, "network",
                              config)
     np.testing.assert_allclose(none_kept.xyz[:, 2], [-0.9, 1.0, 3.4])
+
+
+def test_hole_filling_keeps_lone_points_of_middling_probability_only():
+    """Kept: a point between the fill threshold and the threshold, more than fill_radius_m from
+    every kept point (NCA or SAA), detected within fill_max_range_m. Not kept: such a point
+    near a kept one, one detected farther away, one below the fill threshold."""
+    xyz = np.array([[0.0, 2.0, 0.5],    # confident: kept anyway
+                    [0.0, 2.0, 1.2],    # 0.2, 0.7 m from it: not a hole
+                    [3.0, 3.0, 0.5],    # 0.2, alone, 4.2 m from its origin: fills a hole
+                    [-3.0, 6.0, 0.5],   # 0.2, alone, but 10 m from its origin
+                    [3.0, -3.0, 0.5],   # 0.1: below the fill threshold
+                    [5.0, 0.0, 0.5]])   # 0.2, 1 m from the SAA point: not a hole
+    origins = np.array([[0.0, 0.0, 0.5]] * 6)
+    origins[3] = [-3.0, -4.0, 0.5]
+    nca = PointCloud(xyz, {"probability": [0.9, 0.2, 0.2, 0.2, 0.1, 0.2],
+                           "origin_x": origins[:, 0], "origin_y": origins[:, 1],
+                           "origin_z": origins[:, 2]}, "world")
+    saa = PointCloud(np.array([[6.0, 0.0, 0.5]]), {"probability": [0.8], "intensity": [1.0]},
+                     "world")
+    config = PipelineConfig(fill_threshold=0.15, fill_radius_m=1.5, fill_max_range_m=8.0)
+    out = output_cloud(nca, saa, 0.5, "network", config)
+    nca_rows = out["source"] == SOURCE_NCA
+    np.testing.assert_array_equal(out.xyz[nca_rows], xyz[[0, 2]])
+    assert (out["source"] == SOURCE_SAA).sum() == 1
+    off = output_cloud(nca, saa, 0.5, "network", PipelineConfig())
+    np.testing.assert_array_equal(off.xyz[off["source"] == SOURCE_NCA], xyz[[0]])
+    # without RDM the rule does not apply (outlier removal decides there)
+    no_rdm = config.model_copy(update={"without": ("rdm",)})
+    plain = output_cloud(nca, saa, 0.5, "network",
+                         no_rdm.model_copy(update={"fill_threshold": None}))
+    np.testing.assert_array_equal(output_cloud(nca, saa, 0.5, "network", no_rdm).xyz, plain.xyz)

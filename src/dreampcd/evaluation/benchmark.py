@@ -186,7 +186,8 @@ MODEL_DEPENDS = {"rpdnet": _TRAINED[1:], "millipcd": _TRAINED[1:], "radarhd": _T
                  "rdm": _NETWORK}
 _RDM_STAGE = ("weights", "rdm_threshold", "rdm_threshold_without_saa", "fusion",
               "fusion_voxel_m", "rdm_points_per_frame", "saa_points", "saa_confirm_radius_m",
-              "line_of_sight", "line_of_sight_confidence")
+              "line_of_sight", "line_of_sight_confidence", "fill_threshold", "fill_radius_m",
+              "fill_max_range_m")
 # the output rule's settings that apply without RDM too (the network's inputs are the clouds
 # before any output rule)
 _OUTPUT_RULE = ("saa_height_clamp", "outlier_neighbours", "outlier_std_ratio")

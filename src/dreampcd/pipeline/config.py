@@ -93,6 +93,14 @@ class PipelineConfig(BaseModel):
     line_of_sight_confidence: float = Field(0.5, gt=0, lt=1, description="Clean probability "
                                             "from which NCA and SAA points make the walls of "
                                             "line_of_sight.")
+    fill_threshold: float | None = Field(
+        None, gt=0, lt=1, description="With RDM, hole filling: an NCA point whose probability "
+        "is below the threshold but reaches this one joins the output when no kept point lies "
+        "within fill_radius_m of it and it was detected within fill_max_range_m (the Chamfer "
+        "distance's coverage term punishes empty regions quadratically); None: off.")
+    fill_radius_m: float = Field(1.5, gt=0, description="Hole filling: the emptiness radius, m.")
+    fill_max_range_m: float = Field(8.0, gt=0, description="Hole filling: the farthest range "
+                                    "from where a point was detected, m.")
     saa_height_clamp: bool = Field(False, description="Clamp the heights of the output's NCA "
                                    "points into the span (lowest to highest) of its SAA points: "
                                    "the horizontal radar resolves elevation poorly and places "

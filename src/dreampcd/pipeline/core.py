@@ -295,11 +295,20 @@ def output_cloud(nca: PointCloud, saa: PointCloud | None, threshold: float, saa_
     survive statistical outlier removal (``config.outlier_*``); ``"confirmed"``, those within
     ``config.saa_confirm_radius_m`` of a kept NCA point. With ``config.line_of_sight`` (and
     RDM) the NCA points behind a wall of confident points are left out (`_line_of_sight`);
-    with ``config.saa_height_clamp`` the kept NCA points' heights are clipped into the span of
-    the kept SAA points (the horizontal radar's elevation is coarse)."""
-    clean = nca.select(np.nan_to_num(nca["probability"], nan=0.0) >= threshold)
+    with ``config.fill_threshold`` (and RDM) NCA points down to that probability fill the
+    empty regions of the output (`_holes`); with ``config.saa_height_clamp`` the kept NCA
+    points' heights are clipped into the span of the kept SAA points (the horizontal radar's
+    elevation is coarse)."""
+    fill = config.fill_threshold if config.uses("rdm") else None
+    fill = fill if fill is not None and fill < threshold else None
+    clean = nca.select(np.nan_to_num(nca["probability"], nan=0.0)
+                       >= (threshold if fill is None else fill))
     if config.line_of_sight and config.uses("rdm") and len(clean):
         clean = clean.select(~_line_of_sight(clean, saa, config.line_of_sight_confidence))
+    candidates = None
+    if fill is not None:
+        low = clean["probability"] < threshold
+        candidates, clean = clean.select(low), clean.select(~low)
     kept_saa = None
     if saa is not None and len(saa):
         if saa_points == "network" and "probability" in saa:
@@ -312,6 +321,8 @@ def output_cloud(nca: PointCloud, saa: PointCloud | None, threshold: float, saa_
             dist, _ = cKDTree(clean.xyz).query(saa.xyz, k=1,
                                                distance_upper_bound=config.saa_confirm_radius_m)
             kept_saa = _saa_part(saa.select(np.isfinite(dist)))
+    if candidates is not None and len(candidates):
+        clean = PointCloud.concatenate([clean, _holes(candidates, clean, kept_saa, config)])
     if config.saa_height_clamp and kept_saa is not None and len(kept_saa) and len(clean):
         xyz = clean.xyz.copy()
         xyz[:, 2] = np.clip(xyz[:, 2], kept_saa.xyz[:, 2].min(), kept_saa.xyz[:, 2].max())
@@ -320,6 +331,24 @@ def output_cloud(nca: PointCloud, saa: PointCloud | None, threshold: float, saa_
     if kept_saa is not None:
         parts.append(kept_saa)
     return PointCloud.concatenate(parts)
+
+
+def _holes(candidates: PointCloud, clean: PointCloud, kept_saa: PointCloud | None,
+           config: PipelineConfig) -> PointCloud:
+    """The hole-filling ``candidates`` (NCA points between ``config.fill_threshold`` and the
+    threshold) detected within ``config.fill_max_range_m`` that have no point of the output
+    (``clean`` and ``kept_saa``) within ``config.fill_radius_m``."""
+    missing = [a for a in ORIGIN_ATTRIBUTES if a not in candidates]
+    if missing:
+        raise ConfigError(f"fill_threshold needs the NCA points' {missing} (DreamPCD sets them)")
+    origins = np.stack([candidates[a] for a in ORIGIN_ATTRIBUTES], axis=1)
+    near = np.linalg.norm(candidates.xyz - origins, axis=1) <= config.fill_max_range_m
+    kept = [c.xyz for c in (clean, kept_saa) if c is not None and len(c)]
+    if kept:
+        dist, _ = cKDTree(np.concatenate(kept)).query(candidates.xyz, k=1,
+                                                      distance_upper_bound=config.fill_radius_m)
+        near &= ~np.isfinite(dist)
+    return candidates.select(near)
 
 
 def _line_of_sight(clean: PointCloud, saa: PointCloud | None, confidence: float) -> np.ndarray:
