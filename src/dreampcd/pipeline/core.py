@@ -338,10 +338,7 @@ def _holes(candidates: PointCloud, clean: PointCloud, kept_saa: PointCloud | Non
     """The hole-filling ``candidates`` (NCA points between ``config.fill_threshold`` and the
     threshold) detected within ``config.fill_max_range_m`` that have no point of the output
     (``clean`` and ``kept_saa``) within ``config.fill_radius_m``."""
-    missing = [a for a in ORIGIN_ATTRIBUTES if a not in candidates]
-    if missing:
-        raise ConfigError(f"fill_threshold needs the NCA points' {missing} (DreamPCD sets them)")
-    origins = np.stack([candidates[a] for a in ORIGIN_ATTRIBUTES], axis=1)
+    origins = _origins(candidates, "fill_threshold")
     near = np.linalg.norm(candidates.xyz - origins, axis=1) <= config.fill_max_range_m
     kept = [c.xyz for c in (clean, kept_saa) if c is not None and len(c)]
     if kept:
@@ -351,16 +348,22 @@ def _holes(candidates: PointCloud, clean: PointCloud, kept_saa: PointCloud | Non
     return candidates.select(near)
 
 
+def _origins(cloud: PointCloud, setting: str) -> np.ndarray:
+    """float (N, 3): where each NCA point of ``cloud`` was detected; ``setting`` names the
+    option that needs them, for the error."""
+    missing = [a for a in ORIGIN_ATTRIBUTES if a not in cloud]
+    if missing:
+        raise ConfigError(f"{setting} needs the NCA points' {missing} (DreamPCD sets them)")
+    return np.stack([cloud[a] for a in ORIGIN_ATTRIBUTES], axis=1)
+
+
 def _line_of_sight(clean: PointCloud, saa: PointCloud | None, confidence: float) -> np.ndarray:
     """bool: which ``clean`` NCA points lie behind a wall made of the NCA and (scored) SAA
     points whose probability reaches ``confidence``, seen from their origins."""
-    missing = [a for a in ORIGIN_ATTRIBUTES if a not in clean]
-    if missing:
-        raise ConfigError(f"line_of_sight needs the NCA points' {missing} (DreamPCD sets them)")
     surface = [clean.xyz[clean["probability"] >= confidence]]
     if saa is not None and "probability" in saa:
         surface.append(saa.xyz[saa["probability"] >= confidence])
-    origins = np.stack([clean[a] for a in ORIGIN_ATTRIBUTES], axis=1)
+    origins = _origins(clean, "line_of_sight")
     return behind_walls(clean.xyz, origins, np.concatenate(surface))
 
 

@@ -30,7 +30,7 @@ from dreampcd._io import atomic_write_bytes, atomic_write_text
 from dreampcd._progress import progress_bar
 from dreampcd.errors import ConfigError, FormatError
 from dreampcd.pipeline.config import PipelineConfig
-from dreampcd.pipeline.core import ORIGIN_ATTRIBUTES, DreamPCD, PipelineFrame, PipelineRun
+from dreampcd.pipeline.core import DreamPCD, PipelineFrame, PipelineRun, _origins
 
 STATE_FILE = "state.pkl"
 SETTINGS_FILE = "pipeline.json"
@@ -183,7 +183,7 @@ def labelled_network_inputs(sequence, config: PipelineConfig | None = None,
     def labelled(cloud, t, grows=False):
         r = radius
         if grows and sin_cross > 0 and len(cloud):
-            origin = np.stack([cloud[a] for a in ORIGIN_ATTRIBUTES], axis=1)
+            origin = _origins(cloud, "cross_range_deg")
             r = np.maximum(radius, np.linalg.norm(cloud.xyz - origin, axis=1) * sin_cross)
         earliest = earliest_lidar_times(cloud.xyz, lidar_xyz, lidar_time, r)
         return cloud.with_attributes(label=(earliest <= t).astype("float32"))
