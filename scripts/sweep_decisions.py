@@ -21,7 +21,7 @@ the network at each decision threshold, its SAA points chosen by the network
 the network's input and of the output (data without a vertical radar); each of those without
 the output rule's options, with the line-of-sight test (`PipelineConfig.line_of_sight`), with
 it and the height clamp (`PipelineConfig.saa_height_clamp`), and with both and hole filling
-from p 0.15 (`PipelineConfig.fill_threshold`).
+from p 0.15 (`PipelineConfig.fill_threshold`); the last two need an SAA cloud.
 
     python scripts/sweep_decisions.py SEQUENCES_DIR [--pfa 1e-3,1e-2,3e-2]
         [--saa 0.35,0.05,0.01] [--saa-range 4,8] [--saa-top 2.5,3.5] [--saa-fov 20,30]
@@ -144,12 +144,12 @@ def main() -> None:
                         rows.setdefault("w/o RDM (outlier removal)", []).append(
                             score(frame.output, ref, settings.protocol))
                     for t in thresholds:
-                        # the clamp needs SAA points: with the SAA left out its row would
-                        # repeat the one before (hole filling is printed)
+                        # the clamp and hole filling need an SAA cloud: with the SAA left
+                        # out their rows would repeat the line-of-sight row
                         for rule, (suffix, options) in (
                                 (r, o) for r in rules for o in OPTIONS
-                                if not (without and o[1]["saa_height_clamp"]
-                                        and not o[1]["fill_threshold"])):
+                                if not (without and (o[1]["saa_height_clamp"]
+                                                     or o[1]["fill_threshold"]))):
                             label = (f"RDM {t:g}, SAA left out" if without else
                                      f"RDM {t:g}, SAA points by {rule}") + suffix
                             rule_config = config.model_copy(update=options)

@@ -66,6 +66,9 @@ def test_hole_filling_keeps_lone_points_of_middling_probability_only():
     assert (out["source"] == SOURCE_SAA).sum() == 1
     off = output_cloud(nca, saa, 0.5, "network", PipelineConfig())
     np.testing.assert_array_equal(off.xyz[off["source"] == SOURCE_NCA], xyz[[0]])
+    # without an SAA cloud nothing fills (there it kept mostly ghosts)
+    alone = output_cloud(nca, None, 0.5, "network", config)
+    np.testing.assert_array_equal(alone.xyz, xyz[[0]])
     # without RDM the rule does not apply (outlier removal decides there)
     no_rdm = config.model_copy(update={"without": ("rdm",)})
     plain = output_cloud(nca, saa, 0.5, "network",

@@ -94,10 +94,12 @@ class PipelineConfig(BaseModel):
                                             "from which NCA and SAA points make the walls of "
                                             "line_of_sight.")
     fill_threshold: float | None = Field(
-        None, gt=0, lt=1, description="With RDM, hole filling: an NCA point whose probability "
-        "is below the threshold but reaches this one joins the output when no kept point lies "
-        "within fill_radius_m of it and it was detected within fill_max_range_m (the Chamfer "
-        "distance's coverage term punishes empty regions quadratically); None: off.")
+        None, gt=0, lt=1, description="With RDM and an SAA cloud, hole filling: an NCA point "
+        "whose probability is below the threshold but reaches this one joins the output when no "
+        "kept point lies within fill_radius_m of it and it was detected within "
+        "fill_max_range_m (the Chamfer distance's coverage term punishes empty regions "
+        "quadratically; without an SAA cloud the filled points were mostly ghosts, "
+        "docs/evaluation.md); None: off.")
     fill_radius_m: float = Field(1.5, gt=0, description="Hole filling: the emptiness radius, m.")
     fill_max_range_m: float = Field(8.0, gt=0, description="Hole filling: the farthest range "
                                     "from where a point was detected, m.")

@@ -295,11 +295,11 @@ def output_cloud(nca: PointCloud, saa: PointCloud | None, threshold: float, saa_
     survive statistical outlier removal (``config.outlier_*``); ``"confirmed"``, those within
     ``config.saa_confirm_radius_m`` of a kept NCA point. With ``config.line_of_sight`` (and
     RDM) the NCA points behind a wall of confident points are left out (`_line_of_sight`);
-    with ``config.fill_threshold`` (and RDM) NCA points down to that probability fill the
-    empty regions of the output (`_holes`); with ``config.saa_height_clamp`` the kept NCA
-    points' heights are clipped into the span of the kept SAA points (the horizontal radar's
-    elevation is coarse)."""
-    fill = config.fill_threshold if config.uses("rdm") else None
+    with ``config.fill_threshold`` (and RDM and an SAA cloud) NCA points down to that
+    probability fill the empty regions of the output (`_holes`); with
+    ``config.saa_height_clamp`` the kept NCA points' heights are clipped into the span of the
+    kept SAA points (the horizontal radar's elevation is coarse)."""
+    fill = config.fill_threshold if config.uses("rdm") and saa is not None else None
     fill = fill if fill is not None and fill < threshold else None
     clean = nca.select(np.nan_to_num(nca["probability"], nan=0.0)
                        >= (threshold if fill is None else fill))
