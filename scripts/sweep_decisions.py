@@ -12,7 +12,9 @@ benchmark's other pipeline settings: the RDM network
 is trained exactly as the benchmark trains it (`fit_rdm`, on the pipeline's inputs without RDM,
 `dreampcd.pipeline.labelled_network_inputs`) on four of the six training sequences of the full
 benchmark, three fitted and the last validating. The other two, train_room_101 and
-train_corridor_102, are held out: the benchmark's pipeline itself (`DreamPCD`: temporal fusion,
+train_corridor_102, are held out (``--held-out``), and so are ``--validation N`` more sequences
+of the training distribution, simulated for this (seeds 701, ...; `validation_plan`): the
+benchmark's pipeline itself (`DreamPCD`: temporal fusion,
 every point scored) runs on them, and they are scored like the benchmark (their scored frames,
 `dreampcd.evaluation.protocol.score` against the LiDAR reference). Printed per setting: the
 pipeline without RDM (statistical outlier removal of the NCA and of the SAA points), and with
@@ -26,7 +28,8 @@ from p 0.15 (`PipelineConfig.fill_threshold`); the last two need an SAA cloud.
     python scripts/sweep_decisions.py SEQUENCES_DIR [--pfa 1e-3,1e-2,3e-2]
         [--saa 0.35,0.05,0.01] [--saa-range 4,8] [--saa-top 2.5,3.5] [--saa-fov 20,30]
         [--label-angle 0,4]
-        [--thresholds 0.3,0.35,0.4,0.5] [--frames N] [--work DIR]
+        [--thresholds 0.3,0.35,0.4,0.5] [--frames N] [--held-out A,B] [--validation N]
+        [--work DIR]
 
 SEQUENCES_DIR holds the full benchmark's sequences (``scripts/run_benchmark.sh`` makes them).
 The figures of docs/evaluation.md ("Decision settings") come from these options (``--pfa``
@@ -48,10 +51,12 @@ import torch
 from dreampcd.datasets import Sequence
 from dreampcd.evaluation.benchmark import BenchmarkSettings
 from dreampcd.evaluation.protocol import LidarReference, evaluation_frames, score
+from dreampcd.evaluation.sequences import validation_plan
 from dreampcd.evaluation.training import fit_rdm
 from dreampcd.pipeline import DreamPCD, labelled_network_inputs
 from dreampcd.pipeline.core import output_cloud
 from dreampcd.rdm import Denoiser
+from dreampcd.sim import simulate_sequence
 
 HELD_OUT = ("train_room_101", "train_corridor_102")
 FIT = ("train_room_103", "train_corridor_104", "train_corridor_106")
@@ -88,10 +93,21 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=None,
                         help="evenly spaced scored frames per held-out sequence, plus the last "
                         "(default: the benchmark's 9); more frames, less noise in the choice")
+    parser.add_argument("--held-out", default=",".join(HELD_OUT), help="the held-out "
+                        "training sequences scored (comma list; default: both)")
+    parser.add_argument("--validation", type=int, default=0, help="simulate this many more "
+                        "sequences of the training distribution under SEQUENCES_DIR "
+                        "(`validation_plan`: validate_room_701, validate_corridor_702, ...; "
+                        "no model trains on them) and score them too")
     parser.add_argument("--work", type=Path, default=Path("sweep_work"))
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    held_out = [n for n in args.held_out.split(",") if n]
+    for item in validation_plan(args.validation):
+        simulate_sequence(args.sequences / item.name, item.scene, seed=item.seed,
+                          seconds=item.seconds, progress=False)
+        held_out.append(item.name)
     settings = BenchmarkSettings.default(quick=False)
     thresholds = [float(t) for t in args.thresholds.split(",")]
     print("| CFAR pfa | SAA threshold | SAA reach (m) | SAA top (m) | SAA FoV (°) "
@@ -127,7 +143,7 @@ def main() -> None:
                     progress=False)
         model = Denoiser.load(path, device="cpu")
         rows: dict[str, list] = {}
-        for name in HELD_OUT:
+        for name in held_out:
             seq = Sequence(args.sequences / name)
             reference = LidarReference.from_sequence(seq, settings.protocol)
             frames = evaluation_frames(seq.frame_numbers(config.horizontal_sensor),

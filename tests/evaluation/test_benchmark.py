@@ -265,6 +265,21 @@ def test_sequence_group_rules(tmp_path):
     assert sequence_group(_FakeSeq(tmp_path / "room", both, changed), train) == "new-radar"
 
 
+def test_validation_sequences_are_training_like_and_new():
+    """The decision sweep's extra sequences: the training scenes and length, and no seed or
+    name of any benchmark sequence (full or quick), so no model has seen them."""
+    from dreampcd.evaluation.sequences import benchmark_plan, validation_plan
+
+    extra = validation_plan(4)
+    train = [s for s in benchmark_plan(quick=False) if s.role == "train"]
+    assert [s.scene for s in extra] == ["room", "corridor", "room", "corridor"]
+    assert {s.seconds for s in extra} == {train[0].seconds}
+    assert {(s.variant, s.role) for s in extra} == {("default", "validate")}
+    known = benchmark_plan(quick=False) + benchmark_plan(quick=True)
+    assert not {s.seed for s in extra} & {s.seed for s in known}
+    assert not {s.name for s in extra} & {s.name for s in known}
+
+
 def test_fit_rdm_adds_saa_dropout_copies(monkeypatch, tmp_path):
     """The benchmark's network also learns every fitted and validation cloud without its SAA
     cloud (the input of ColoRadar-style data); clouds that have no SAA are not doubled."""

@@ -10,6 +10,8 @@ with the same settings is kept). The sets and their seeds:
   402); new radar parameters: ``room`` 501 with both radars at 78-80.2 GHz and a 10 MHz sample
   rate (`new_radar_parameters`); ColoRadar-style: ``room`` 601 with the ``coloradar`` preset as
   the horizontal radar and no vertical radar (so no SAA).
+
+`validation_plan` adds sequences for the decision sweep only (seeds 701, ...).
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ class BenchmarkSequence:
     scene: str
     seed: int
     seconds: float
-    role: str  # "train" or "test"
+    role: str  # "train", "test" or "validate"
     variant: str = "default"  # "default", "new-radar", "coloradar"
 
     def options(self) -> dict:
@@ -71,6 +73,16 @@ def benchmark_plan(quick: bool = True) -> list[BenchmarkSequence]:
         plan.append(BenchmarkSequence(f"test_{scene}_{seed}{tag}", scene, seed, s, "test",
                                       variant))
     return plan
+
+
+def validation_plan(n: int) -> list[BenchmarkSequence]:
+    """``n`` more sequences from the training sequences' distribution (8 s, ``room`` and
+    ``corridor`` in turn, seeds 701, 702, ...) that no model trains on: the decision sweep
+    (``scripts/sweep_decisions.py --validation``) scores its choices on them as well, since two
+    held-out training sequences leave those choices to the noise of a few frames."""
+    return [BenchmarkSequence(f"validate_{('room', 'corridor')[i % 2]}_{701 + i}",
+                              ("room", "corridor")[i % 2], 701 + i, 8.0, "validate")
+            for i in range(n)]
 
 
 def make_benchmark_sequences(out: str | os.PathLike, quick: bool = True, workers: int = 1,
