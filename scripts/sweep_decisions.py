@@ -56,7 +56,6 @@ from dreampcd.evaluation.training import fit_rdm
 from dreampcd.pipeline import DreamPCD, labelled_network_inputs
 from dreampcd.pipeline.core import output_cloud
 from dreampcd.rdm import Denoiser
-from dreampcd.sim import simulate_sequence
 
 HELD_OUT = ("train_room_101", "train_corridor_102")
 FIT = ("train_room_103", "train_corridor_104", "train_corridor_106")
@@ -105,8 +104,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     held_out = [n for n in args.held_out.split(",") if n]
     for item in validation_plan(args.validation):
-        simulate_sequence(args.sequences / item.name, item.scene, seed=item.seed,
-                          seconds=item.seconds, progress=False)
+        item.simulate(args.sequences, progress=False)
         held_out.append(item.name)
     settings = BenchmarkSettings.default(quick=False)
     thresholds = [float(t) for t in args.thresholds.split(",")]

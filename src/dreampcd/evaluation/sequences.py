@@ -54,15 +54,29 @@ class BenchmarkSequence:
                     "radars": ("horizontal",)}
         return {}
 
+    def simulate(self, out: Path, progress: bool = True, workers: int = 1) -> Path:
+        """Simulate this sequence into ``out / name`` (resumable); returns the folder."""
+        from dreampcd.sim import simulate_sequence
+
+        return simulate_sequence(out / self.name, self.scene, seed=self.seed,
+                                 seconds=self.seconds, progress=progress, workers=workers,
+                                 **self.options())
+
+
+def _training_like(prefix: str, first_seed: int, n: int, seconds: float,
+                   role: str) -> list[BenchmarkSequence]:
+    """``n`` sequences of the training scenes, ``room`` and ``corridor`` in turn."""
+    return [BenchmarkSequence(f"{prefix}_{('room', 'corridor')[i % 2]}_{first_seed + i}",
+                              ("room", "corridor")[i % 2], first_seed + i, seconds, role)
+            for i in range(n)]
+
 
 def benchmark_plan(quick: bool = True) -> list[BenchmarkSequence]:
     """The sequences of the quick (3 s each, 2 train + 5 test) or full (8 s each, 6 train +
     9 test) benchmark."""
     s = 3.0 if quick else 8.0
     n_train = 2 if quick else 6
-    plan = [BenchmarkSequence(f"train_{('room', 'corridor')[i % 2]}_{101 + i}",
-                              ("room", "corridor")[i % 2], 101 + i, s, "train")
-            for i in range(n_train)]
+    plan = _training_like("train", 101, n_train, s, "train")
     tests = [("room", 201, "default"), ("parking", 301, "default"), ("lab", 401, "default"),
              ("room", 501, "new-radar"), ("room", 601, "coloradar")]
     if not quick:
@@ -80,22 +94,15 @@ def validation_plan(n: int) -> list[BenchmarkSequence]:
     ``corridor`` in turn, seeds 701, 702, ...) that no model trains on: the decision sweep
     (``scripts/sweep_decisions.py --validation``) scores its choices on them as well, since two
     held-out training sequences leave those choices to the noise of a few frames."""
-    return [BenchmarkSequence(f"validate_{('room', 'corridor')[i % 2]}_{701 + i}",
-                              ("room", "corridor")[i % 2], 701 + i, 8.0, "validate")
-            for i in range(n)]
+    return _training_like("validate", 701, n, 8.0, "validate")
 
 
 def make_benchmark_sequences(out: str | os.PathLike, quick: bool = True, workers: int = 1,
                              progress: bool = True) -> dict[str, list[Path]]:
     """Simulate the benchmark's sequences under ``out`` (resumable); returns
     ``{"train": [...], "test": [...]}`` folders."""
-    from dreampcd.sim import simulate_sequence
-
     out = Path(out)
     result: dict[str, list[Path]] = {"train": [], "test": []}
     for item in benchmark_plan(quick):
-        folder = simulate_sequence(out / item.name, item.scene, seed=item.seed,
-                                   seconds=item.seconds, progress=progress, workers=workers,
-                                   **item.options())
-        result[item.role].append(folder)
+        result[item.role].append(item.simulate(out, progress, workers))
     return result
