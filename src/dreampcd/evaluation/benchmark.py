@@ -39,11 +39,11 @@ OUTDOOR_SCENES = ("parking",)
 # clouds (a sensitive detector: the network sorts the points); the clean-probability threshold
 BENCHMARK_SAA_THRESHOLD = 0.01
 BENCHMARK_CFAR_PFA = 3e-2
-BENCHMARK_RDM_THRESHOLD = 0.3
+BENCHMARK_RDM_THRESHOLD = 0.2
 # ... NCA points from this probability fill the output's empty regions (with an SAA cloud)
 BENCHMARK_FILL_THRESHOLD = 0.15
 # ... and for inputs without an SAA cloud (ColoRadar-style data, the ablation without SAA)
-BENCHMARK_RDM_THRESHOLD_WITHOUT_SAA = 0.35
+BENCHMARK_RDM_THRESHOLD_WITHOUT_SAA = 0.3
 
 
 def open_sequence(path: str | os.PathLike):
@@ -112,7 +112,7 @@ class BenchmarkSettings:
         within 8 m of the vertical radar's path; ``quick``: 3 + the last, 1024 points, shorter
         training, 3 m. SAA: 0.1 m voxels and every voxel above 1 % of the image maximum;
         single-frame CFAR at a false-alarm probability of 3e-2; clean-probability threshold
-        0.3, 0.35 without an SAA cloud (the network, or outlier removal without RDM, decides
+        0.2, 0.3 without an SAA cloud (the network, or outlier removal without RDM, decides
         which points to keep), the points behind a wall of confident points left out
         (``line_of_sight``), the NCA points' heights clamped into the SAA points' span
         (``saa_height_clamp``) and, with an SAA cloud, empty regions filled from probability
