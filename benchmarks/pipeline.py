@@ -12,7 +12,7 @@ per-vertical-frame update (range compression + resampling + back-projection of i
 positions, amortised over the frames of one horizontal period) and the image -> points step,
 on the grid of ``--saa-voxel`` voxels within ``--saa-range`` of the path (default: the pipeline's;
 the full benchmark's reach is ``BenchmarkSettings.default().pipeline.saa_max_range_m``).
-At the NCA cap (20,000 points) also with a network that scores 2,000 SAA points every frame.
+At the NCA cap (20,000 points) also with 2,000 SAA points, which the shipped network scores too.
 """
 
 from __future__ import annotations
@@ -130,30 +130,15 @@ def horizontal_path(pipeline: DreamPCD, seq, label: str, reference_ms: float) ->
           f"ratio total/FFTs {total / reference_ms:.1f}x")
 
 
-def joint_denoiser(device: str):
-    """A network of the shipped architecture that also scores SAA points
-    (`FeatureConfig.classify_saa`, as the benchmark trains it), untrained: the timing does not
-    depend on the weights."""
-    from dreampcd.rdm import Denoiser
-    from dreampcd.rdm.features import FeatureConfig, Normalizer
-    from dreampcd.rdm.model import RDMConfig, RDMNet
-
-    features = FeatureConfig(use_saa=True, classify_saa=True)
-    n = len(features.names)
-    net = RDMNet(RDMConfig(in_features=n))
-    return Denoiser(net, features, Normalizer(np.zeros(n, np.float32), np.ones(n, np.float32)),
-                    tile_points=1024, device=device)
-
-
 def at_the_cap(weights, device: str, frames: int = 9, new_points: int = 250,
                saa_points: int = 2000) -> None:
     """NCA + RDM + fusion per frame once the accumulation holds `nca_max_points` points (the
     RadarEyes clouds' 20,000): an accumulator filled with NCA-like frames (walls and noise,
     the RDM benchmark's synthetic cloud) gets `new_points` per frame; the per-frame network
     budget (`rdm_points_per_frame`) against scoring the whole cloud every frame; and the budget
-    with a network that also scores SAA points, of an SAA cloud of `saa_points` (the size of the
-    full benchmark's SAA clouds at 1 % of the image maximum): under the budget it scores them
-    at the NCA sample's fraction."""
+    with an SAA cloud of `saa_points` too (the size of the full benchmark's SAA clouds at 1 % of
+    the image maximum), which the shipped network for simulated data also scores: under the
+    budget it scores them at the NCA sample's fraction."""
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -171,8 +156,7 @@ def at_the_cap(weights, device: str, frames: int = 9, new_points: int = 250,
     cases = [(config.rdm_points_per_frame, None), (0, None),
              (config.rdm_points_per_frame, saa_cloud)]
     for budget, saa in cases:
-        pipeline = DreamPCD(config.model_copy(update={"rdm_points_per_frame": budget}),
-                            denoiser=joint_denoiser(device) if saa is not None else None)
+        pipeline = DreamPCD(config.model_copy(update={"rdm_points_per_frame": budget}))
         run_nca = pipeline._accumulator()
         fusion, saa_fusion = pipeline._fusion(), pipeline._fusion()
         run_nca.push(PointCloud(source.xyz[:cap], {k: v[:cap] for k, v in
@@ -192,7 +176,7 @@ def at_the_cap(weights, device: str, frames: int = 9, new_points: int = 250,
             rdm.append(timer.ms.get("rdm", 0.0))
         label = f"{budget} points per frame" if budget else "every point every frame"
         if saa is not None:
-            label += f" + its share of {len(saa)} SAA points (a network that scores them)"
+            label += f" + its share of {len(saa)} SAA points"
         print(f"  at the NCA cap ({len(nca)} points, {new_points} new per frame), RDM scoring "
               f"{label}: NCA + RDM + fusion median {statistics.median(totals[1:]):.1f} ms/frame "
               f"(RDM {statistics.median(rdm[1:]):.1f} ms)")

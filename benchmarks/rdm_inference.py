@@ -28,7 +28,8 @@ def synthetic_cloud(n: int, seed: int = 0) -> tuple[PointCloud, PointCloud]:
     rng = np.random.default_rng(seed)
     xyz = np.column_stack([rng.uniform(-5, 15, n), rng.uniform(0, 14, n), rng.uniform(-1, 2, n)])
     attrs = {"doppler": rng.normal(0, 0.5, n), "snr": np.exp(rng.normal(3, 1, n)),
-             "snr_angle": rng.uniform(0.58, 0.65, n)}
+             "snr_angle": rng.uniform(0.58, 0.65, n),
+             "doppler_residual": rng.normal(0, 0.1, n)}  # for networks with that feature
     m = n // 2
     saa = PointCloud(xyz[:m] + rng.normal(0, 0.05, (m, 3)),
                      {"intensity": rng.uniform(0.4, 1.0, m)}, "world")

@@ -1,22 +1,20 @@
-"""Recipe of the shipped RDM weights ``src/dreampcd/rdm/weights/rdm_default.pt``.
+"""Recipe of the shipped RDM weights in ``src/dreampcd/rdm/weights/``.
 
-Two files are shipped, because the clean-point prior of real and simulated data differs too
-much for one decision threshold (about 4 % clean in the real sample, about 80 % in simulated
-rooms):
+Two files are shipped, because real and simulated data differ too much for one network (about
+4 % clean points in the real sample, most in simulated rooms; the benchmark's sensitive
+detector on simulated data):
 
 - ``rdm_default.pt`` (default): trained on the training part of the real RadarEyes sample only
   (the only labelled real data the project holds; spatial split below, so the held-out real
   figures of ``docs/rdm.md`` are honest; ``scripts/evaluate_rdm.py`` uses the same split),
   calibrated on that part.
-- ``rdm_simulated.pt`` (``--simulated``; used by the demo and the benchmark on simulated data):
-  trained on the same real part plus simulated sequences (``SIM_SEQUENCES``: 16 rooms and
-  corridors, scene, seed; 4 s each), each simulated, run through the pipeline without RDM
-  (`dreampcd.pipeline.write_network_inputs`, the pipeline's default settings; the inputs are
-  remade when those defaults change) so that the network trains on exactly the clouds it sees
-  in `DreamPCD`, and labelled from its LiDAR (`label_sequence`); validated and calibrated on the
-  last simulated sequence. Simulated clouds hold a few hundred points, so training samples are
-  drawn without repeated points (``small_clouds="shrink"``). The seeds differ from those of the
-  demo (7) and of the benchmark sets.
+- ``rdm_simulated.pt`` (``--simulated``; used by the demo, with the benchmark's pipeline
+  settings): the RDM network of the full benchmark. The six training sequences of the full
+  benchmark (`dreampcd.evaluation.sequences.benchmark_plan`, seeds 101-106) are simulated (or
+  taken from ``--sequences``) and `dreampcd.evaluation.training.train_rdm` trains on them as
+  ``dreampcd benchmark`` does: NCA and SAA points classified, the ego-motion Doppler residual,
+  SAA dropout, the last sequence validating. The seeds differ from the demo's (7) and from the
+  benchmark's test sequences.
 
 Split (world frame of the sample, metres): test x >= SPLIT_X + GAP/2; training part
 x < SPLIT_X - GAP/2, divided into the fit region y < VAL_Y - GAP/2 (all 61 accumulated frames)
@@ -24,9 +22,10 @@ and the validation region y >= VAL_Y + GAP/2 (last frame; early stopping and the
 calibration).
 
     python scripts/train_default_weights.py [--data DIR] [--out PATH] [--work DIR] [--threads 1]
+    python scripts/train_default_weights.py --simulated [--sequences DIR] [--work DIR] [--threads 1]
 
 Deterministic on CPU for the fixed seed and thread count; the resume file
-``<work>/rdm_saa.last.pt`` lets an interrupted run continue (``--resume``).
+``<work>/rdm_saa.last.pt`` lets an interrupted run of the real recipe continue (``--resume``).
 """
 
 from __future__ import annotations
@@ -37,7 +36,6 @@ from pathlib import Path
 
 import numpy as np
 
-from dreampcd._io import atomic_write_text
 from dreampcd.rdm.data import LabelledCloud, load_labelled_clouds
 from dreampcd.rdm.features import FeatureConfig
 from dreampcd.rdm.model import RDMConfig
@@ -50,12 +48,6 @@ SPLIT_X = 6.0
 VAL_Y = 6.5
 GAP = 0.5
 SEED = 0
-# the last one validates and calibrates; the others are fitted
-SIM_SEQUENCES = (("room", 111), ("corridor", 112),
-                 *(("room" if seed % 2 == 0 else "corridor", seed) for seed in range(114, 128)),
-                 ("room", 113))
-SIM_SECONDS = 4.0
-SIM_NAME = "pipeline"
 
 
 MODEL = RDMConfig()  # k = 20, EdgeConv widths (64, 64, 64), global 256, head (128, 64)
@@ -82,25 +74,17 @@ def split_sample(data: Path = DEFAULT_DATA):
     return clouds, fit, val, train_part, test
 
 
-def simulated_clouds(work: Path, threads: int = 1) -> list[list[LabelledCloud]]:
-    """The labelled network inputs of every simulated sequence (made once, then reused)."""
-    from dreampcd.pipeline import PipelineConfig, write_network_inputs
-    from dreampcd.rdm.labels import label_sequence
-    from dreampcd.sim import simulate_sequence
+def simulated_network(sequences: Path, work: Path, threads: int = 1) -> Path:
+    """Train the full benchmark's RDM network on its six training sequences (simulated under
+    ``sequences`` when absent); returns ``<work>/rdm.pt`` (kept: a rerun reuses it)."""
+    from dreampcd.evaluation.benchmark import BenchmarkSettings, open_sequence
+    from dreampcd.evaluation.sequences import benchmark_plan
+    from dreampcd.evaluation.training import train_rdm
 
-    # the inputs are remade whenever the pipeline's defaults (which shape them) change
-    stamp = PipelineConfig().model_dump_json() + "\n"
-    out = []
-    for scene, seed in SIM_SEQUENCES:
-        path = simulate_sequence(work / f"{scene}_{seed}", scene, seed=seed,
-                                 seconds=SIM_SECONDS, workers=max(1, threads), progress=False)
-        done = path / f"azi_pcd_{SIM_NAME}_accumulated" / ".labelled"
-        if not done.is_file() or done.read_text() != stamp:
-            write_network_inputs(path, name=SIM_NAME, progress=False)
-            label_sequence(path, name=SIM_NAME, progress=False)
-            atomic_write_text(done, stamp)
-        out.append(load_labelled_clouds(path, name=SIM_NAME))
-    return out
+    settings = BenchmarkSettings.default()
+    train = [open_sequence(item.simulate(sequences, progress=False, workers=threads))
+             for item in benchmark_plan(quick=False) if item.role == "train"]
+    return train_rdm(train, work, settings.pipeline, settings.training, progress=False)
 
 
 def ship(checkpoint: Path, out: Path, calibration: LabelledCloud | list[LabelledCloud] | None
@@ -149,24 +133,24 @@ def main(argv: list[str] | None = None) -> int:
                     help="folder for the training checkpoint and its resume file")
     ap.add_argument("--resume", action="store_true", help="continue an interrupted run")
     ap.add_argument("--simulated", action="store_true",
-                    help="train rdm_simulated.pt (real training part + simulated sequences)")
+                    help="train rdm_simulated.pt (the full benchmark's network)")
+    ap.add_argument("--sequences", type=Path, default=None,
+                    help="with --simulated: folder of the benchmark's sequences (default "
+                    "<work>/sequences; missing ones are simulated)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
-    _, fit, val, train_part, _ = split_sample(args.data)
-    val_clouds, calibration = [val], train_part[-1]
-    work = args.work / "rdm_saa.pt"
     if args.simulated:
-        *sim_fit, sim_val = simulated_clouds(args.work / "simulated", args.threads)
-        fit = fit + [c for clouds in sim_fit for c in clouds]
-        val_clouds, calibration = [val, sim_val[-1]], sim_val[-1]
-        work = args.work / "rdm_simulated.pt"
-        if args.out == DEFAULT_OUT:
-            args.out = DEFAULT_OUT.with_name("rdm_simulated.pt")
-    config = recipe(args.epochs, args.steps, args.threads,
-                    "shrink" if args.simulated else "repeat", SEED)
-    metrics = train(fit, val_clouds, work, config, MODEL,
-                    FeatureConfig(use_saa=True), resume=args.resume)
-    ship(work, args.out, calibration)
+        out = DEFAULT_OUT.with_name("rdm_simulated.pt") if args.out == DEFAULT_OUT else args.out
+        ship(simulated_network(args.sequences or args.work / "sequences", args.work,
+                               args.threads), out)
+        print(f"{out}: {out.stat().st_size / 1e6:.2f} MB")
+        return 0
+    _, fit, val, train_part, _ = split_sample(args.data)
+    work = args.work / "rdm_saa.pt"
+    metrics = train(fit, [val], work, recipe(args.epochs, args.steps, args.threads, "repeat",
+                                             SEED),
+                    MODEL, FeatureConfig(use_saa=True), resume=args.resume)
+    ship(work, args.out, train_part[-1])
     size = args.out.stat().st_size / 1e6
     print(f"{args.out}: {size:.2f} MB, best epoch {metrics['best'].get('epoch')}, "
           f"validation F1 {metrics['best'].get('val_f1', float('nan')):.3f}")

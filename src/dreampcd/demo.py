@@ -12,9 +12,11 @@ Steps (each resumable: rerunning the demo into the same folder reuses what is do
    the metrics table (Markdown and CSV), the PLY clouds, a bird's-eye comparison and the error
    CDF as PNG.
 
-The pipeline runs with its default settings (SAA on 0.1 m voxels within 3 m, the settings the
-shipped RDM weights were trained with) and the shipped weights for simulated data
-(`dreampcd.rdm.inference.simulated_weights_path`).
+The pipeline runs as the full benchmark runs it (`BenchmarkSettings.default`: the sensitive
+detector, SAA within 8 m, the network's threshold 0.2, the line-of-sight test, the height clamp,
+hole filling), with the shipped weights for simulated data
+(`dreampcd.rdm.inference.simulated_weights_path`: the full benchmark's network, trained with
+those settings on its six training sequences).
 """
 
 from __future__ import annotations
@@ -78,10 +80,12 @@ def run_demo(out: str | os.PathLike = "dreampcd-demo", seconds: float = 5.0, see
     """Run the demo into ``out`` (see the module docstring); returns where everything is."""
     from dreampcd.baselines import TraditionalBaseline, accumulate
     from dreampcd.datasets import Sequence
+    from dreampcd.evaluation.benchmark import BenchmarkSettings
     from dreampcd.evaluation.figures import plot_bev
     from dreampcd.evaluation.protocol import LidarReference
     from dreampcd.metrics import error_cdf
-    from dreampcd.pipeline import PipelineConfig, reconstruct_sequence
+    from dreampcd.pipeline import reconstruct_sequence
+    from dreampcd.rdm.inference import simulated_weights_path
     from dreampcd.sim import simulate_sequence
     from dreampcd.viz.comparison_figures import plot_error_cdfs
 
@@ -89,9 +93,8 @@ def run_demo(out: str | os.PathLike = "dreampcd-demo", seconds: float = 5.0, see
     seq_dir = simulate_sequence(out / "sequence", scene, seed=seed, seconds=seconds,
                                 progress=progress)
     seq = Sequence(seq_dir)
-    from dreampcd.rdm.inference import simulated_weights_path
-
-    config = PipelineConfig(device=device, seed=seed, weights=simulated_weights_path())
+    settings = BenchmarkSettings.default(weights=simulated_weights_path(), seed=seed)
+    config = settings.pipeline.model_copy(update={"device": device})
     summary = reconstruct_sequence(seq, out / "dream-pcd", config, progress=progress)
     dream = PointCloud.load_ply(summary.out / "final.ply")
 

@@ -21,3 +21,31 @@ def test_demo_writes_its_table_figures_and_clouds(tmp_path):
     assert result.table_markdown.read_text().count("\n| ") == 4  # header + 3 rows
     for path in [*result.figures, *result.clouds]:
         assert path.is_file() and path.stat().st_size > 300, path
+
+
+def test_shipped_simulated_weights_are_the_benchmark_network():
+    """The demo runs the benchmark's settings, so the shipped network must take the benchmark's
+    inputs: SAA points classified, the Doppler residual feature."""
+    from dreampcd.evaluation.training import benchmark_rdm_features
+    from dreampcd.rdm.checkpoint import read_checkpoint
+    from dreampcd.rdm.inference import simulated_weights_path
+
+    data = read_checkpoint(simulated_weights_path())
+    assert data["feature_config"] == benchmark_rdm_features().to_dict()
+    assert 0 < data["threshold"] < 1
+
+
+def test_documented_reconstruct_yaml_is_the_demo_settings(tmp_path):
+    """docs/pipeline.md's `--config` YAML for simulated sequences is the benchmark's pipeline."""
+    import re
+    from pathlib import Path
+
+    from dreampcd.evaluation.benchmark import BenchmarkSettings
+    from dreampcd.pipeline import PipelineConfig
+
+    doc = (Path(__file__).parents[2] / "docs" / "pipeline.md").read_text()
+    block = re.search(r"```yaml\n(.*?)```", doc, re.S)
+    assert block, "docs/pipeline.md: no yaml block"
+    path = tmp_path / "simulated.yaml"
+    path.write_text(block.group(1))
+    assert PipelineConfig.from_yaml(path) == BenchmarkSettings.default().pipeline

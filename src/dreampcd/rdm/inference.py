@@ -27,9 +27,10 @@ def default_weights_path() -> Path:
 
 
 def simulated_weights_path() -> Path:
-    """Path of the shipped weights for simulated data (``rdm_simulated.pt``: trained on the real
-    sample's training part and simulated sequences, calibrated on a simulated one; see
-    ``scripts/train_default_weights.py``)."""
+    """Path of the shipped weights for simulated data (``rdm_simulated.pt``: the full
+    benchmark's RDM network, trained on its six simulated training sequences with its pipeline
+    settings, `dreampcd.evaluation.BenchmarkSettings`; see ``scripts/train_default_weights.py``
+    and docs/rdm.md)."""
     return Path(str(resources.files("dreampcd.rdm") / "weights" / SIMULATED_WEIGHTS))
 
 
