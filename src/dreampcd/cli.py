@@ -756,7 +756,8 @@ def reconstruct(
     without: Annotated[list[str] | None, typer.Option(
         "--without", help="Switch a stage off (ablation): nca, saa or rdm; repeatable.")] = None,
     weights: Annotated[Path | None, typer.Option(
-        "--weights", help="RDM checkpoint (default: the shipped weights).")] = None,
+        "--weights", help="RDM checkpoint (default: the shipped weights; see below for a "
+                          "simulated sequence).")] = None,
     config: Annotated[Path | None, typer.Option(
         "--config", help="Pipeline settings YAML (keys of dreampcd.pipeline.PipelineConfig)."
     )] = None,
@@ -769,14 +770,23 @@ def reconstruct(
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
     """Run the causal DREAM-PCD pipeline (NCA + SAA + RDM + fusion) over a sequence and write
-    the reconstruction of every frame; an interrupted run resumes."""
+    the reconstruction of every frame; an interrupted run resumes. A simulated sequence without
+    --weights and --config runs as the demo does: the shipped weights for simulated data with
+    the settings they were trained with (the full benchmark's)."""
     from dreampcd.errors import DreamPCDError
 
     try:
+        from dreampcd.datasets import Sequence
+        from dreampcd.evaluation.benchmark import simulated_pipeline
         from dreampcd.pipeline import PipelineConfig, reconstruct_sequence
 
         _set_threads(threads)
-        base = PipelineConfig.from_yaml(config) if config else PipelineConfig()
+        if config is None and weights is None and Sequence(sequence).simulated:
+            base = simulated_pipeline()
+            console.print("a simulated sequence: the shipped weights for simulated data "
+                          f"({base.weights.name}) with the full benchmark's settings")
+        else:
+            base = PipelineConfig.from_yaml(config) if config else PipelineConfig()
         update = {}
         if without:
             update["without"] = tuple(without)

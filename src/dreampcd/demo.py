@@ -12,11 +12,10 @@ Steps (each resumable: rerunning the demo into the same folder reuses what is do
    the metrics table (Markdown and CSV), the PLY clouds, a bird's-eye comparison and the error
    CDF as PNG.
 
-The pipeline runs as the full benchmark runs it (`BenchmarkSettings.default`: the sensitive
-detector, SAA within 8 m, the network's threshold 0.2, the line-of-sight test, the height clamp,
-hole filling), with the shipped weights for simulated data
-(`dreampcd.rdm.inference.simulated_weights_path`: the full benchmark's network, trained with
-those settings on its six training sequences).
+The pipeline runs as the full benchmark runs it, with the shipped weights for simulated data
+(`dreampcd.evaluation.benchmark.simulated_pipeline`: the sensitive detector, SAA within 8 m, the
+network's threshold 0.2, the line-of-sight test, the height clamp, hole filling; the full
+benchmark's network, trained with those settings on its six training sequences).
 """
 
 from __future__ import annotations
@@ -80,12 +79,11 @@ def run_demo(out: str | os.PathLike = "dreampcd-demo", seconds: float = 5.0, see
     """Run the demo into ``out`` (see the module docstring); returns where everything is."""
     from dreampcd.baselines import TraditionalBaseline, accumulate
     from dreampcd.datasets import Sequence
-    from dreampcd.evaluation.benchmark import BenchmarkSettings
+    from dreampcd.evaluation.benchmark import simulated_pipeline
     from dreampcd.evaluation.figures import plot_bev
     from dreampcd.evaluation.protocol import LidarReference
     from dreampcd.metrics import error_cdf
     from dreampcd.pipeline import reconstruct_sequence
-    from dreampcd.rdm.inference import simulated_weights_path
     from dreampcd.sim import simulate_sequence
     from dreampcd.viz.comparison_figures import plot_error_cdfs
 
@@ -93,8 +91,7 @@ def run_demo(out: str | os.PathLike = "dreampcd-demo", seconds: float = 5.0, see
     seq_dir = simulate_sequence(out / "sequence", scene, seed=seed, seconds=seconds,
                                 progress=progress)
     seq = Sequence(seq_dir)
-    settings = BenchmarkSettings.default(weights=simulated_weights_path(), seed=seed)
-    config = settings.pipeline.model_copy(update={"device": device})
+    config = simulated_pipeline(seed).model_copy(update={"device": device})
     summary = reconstruct_sequence(seq, out / "dream-pcd", config, progress=progress)
     dream = PointCloud.load_ply(summary.out / "final.ply")
 

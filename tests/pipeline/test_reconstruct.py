@@ -76,3 +76,24 @@ def test_an_interrupted_run_continues_to_the_same_clouds(reflector_sequence, tmp
     with pytest.raises(ConfigError, match="other settings"):
         reconstruct_sequence(seq, tmp_path / "cut", config.model_copy(update={"without": ()}),
                              progress=False)
+
+
+def test_a_simulated_sequence_runs_with_the_simulated_weights_and_their_settings(
+        reflector_sequence, tmp_path):
+    """Without --weights and --config a simulated sequence gets the network trained on simulated
+    data and the settings it was trained with (`simulated_pipeline`), not the real-data ones."""
+    from dreampcd.datasets import Sequence
+    from dreampcd.evaluation.benchmark import BENCHMARK_RDM_THRESHOLD, simulated_pipeline
+    from dreampcd.rdm.inference import simulated_weights_path
+
+    assert reflector_sequence.simulated and not Sequence(tmp_path).simulated
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["reconstruct", str(reflector_sequence.path), "--out",
+                                      str(out), "--without", "saa", "--threads", "1", "--quiet"])
+    assert result.exit_code == 0, result.output
+    assert "shipped weights for simulated data" in " ".join(result.output.split())
+    recorded = PipelineConfig.model_validate(json.loads((out / "pipeline.json").read_text())
+                                             ["config"])
+    assert recorded.weights == simulated_weights_path()
+    assert recorded.rdm_threshold == BENCHMARK_RDM_THRESHOLD
+    assert recorded == simulated_pipeline().model_copy(update={"without": ("saa",)})

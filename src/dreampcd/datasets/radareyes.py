@@ -293,6 +293,11 @@ class Sequence:
                               f"float32 (x, y, z) rows (12 bytes each)")
         return raw.reshape(-1, 3)
 
+    @property
+    def simulated(self) -> bool:
+        """Whether `dreampcd.sim` made this sequence (it holds ``scene.yaml``)."""
+        return (self.path / "scene.yaml").is_file()
+
     def scene(self) -> dict:
         """The parsed ``scene.yaml`` of a simulated sequence."""
         path = self.path / "scene.yaml"

@@ -148,6 +148,16 @@ class BenchmarkSettings:
                 "methods": list(self.methods)}
 
 
+def simulated_pipeline(seed: int = 0):
+    """The pipeline for simulated sequences: the shipped ``rdm_simulated.pt`` (the full
+    benchmark's network) with the full benchmark's settings, which it was trained with
+    (`BenchmarkSettings.default`). `dreampcd demo` runs it, and so does `dreampcd reconstruct` on
+    a simulated sequence when neither ``--weights`` nor ``--config`` is given."""
+    from dreampcd.rdm.inference import simulated_weights_path
+
+    return BenchmarkSettings.default(weights=simulated_weights_path(), seed=seed).pipeline
+
+
 def _weights_digest(weights) -> str | None:
     """sha256 of the given RDM weights file, so that results made with other weights are never
     reused; None when the benchmark trains its own network (``weights`` None)."""
