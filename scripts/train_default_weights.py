@@ -87,8 +87,7 @@ def simulated_network(sequences: Path, work: Path, threads: int = 1) -> Path:
     return train_rdm(train, work, settings.pipeline, settings.training, progress=False)
 
 
-def ship(checkpoint: Path, out: Path, calibration: LabelledCloud | list[LabelledCloud] | None
-         = None) -> None:
+def ship(checkpoint: Path, out: Path, calibration: LabelledCloud | None = None) -> None:
     """Copy a trained checkpoint to ``out`` (no resume state); with ``calibration``, re-tune the
     decision offset on that labelled cloud (best clean F1 of the raw probabilities).
 
@@ -105,15 +104,13 @@ def ship(checkpoint: Path, out: Path, calibration: LabelledCloud | list[Labelled
     for key in ("format", "format_version", "dreampcd_version"):
         data.pop(key)
     if calibration is not None:
-        clouds = calibration if isinstance(calibration, list) else [calibration]
         model = Denoiser.load(checkpoint, device="cpu")
-        raw = np.concatenate([model.predict(c.nca, c.saa, calibrated=False) for c in clouds])
-        labels = np.concatenate([c.labels for c in clouds])
-        thr, f1 = best_f1_threshold(raw, labels > 0.5)
+        raw = model.predict(calibration.nca, calibration.saa, calibrated=False)
+        thr, f1 = best_f1_threshold(raw, calibration.labels > 0.5)
         thr = float(np.clip(thr, 1e-6, 1 - 1e-6))
         data["threshold"] = thr
         data["logit_offset"] = float(np.log(thr / (1 - thr)))
-        data["calibration"] = {"cloud": [c.name for c in clouds],
+        data["calibration"] = {"cloud": [calibration.name],
                                "raw_threshold": thr, "f1": f1}
     save_checkpoint(out, data)
 

@@ -36,11 +36,12 @@ def test_shipped_simulated_weights_are_the_benchmark_network():
 
 
 def test_documented_reconstruct_yaml_is_the_demo_settings(tmp_path):
-    """docs/pipeline.md's `--config` YAML for simulated sequences is the benchmark's pipeline."""
+    """docs/pipeline.md's `--config` YAML for simulated sequences is `simulated_pipeline()`
+    without its weights (which a YAML cannot name: they live in the installed package)."""
     import re
     from pathlib import Path
 
-    from dreampcd.evaluation.benchmark import BenchmarkSettings
+    from dreampcd.evaluation.benchmark import simulated_pipeline
     from dreampcd.pipeline import PipelineConfig
 
     doc = (Path(__file__).parents[2] / "docs" / "pipeline.md").read_text()
@@ -48,4 +49,5 @@ def test_documented_reconstruct_yaml_is_the_demo_settings(tmp_path):
     assert block, "docs/pipeline.md: no yaml block"
     path = tmp_path / "simulated.yaml"
     path.write_text(block.group(1))
-    assert PipelineConfig.from_yaml(path) == BenchmarkSettings.default().pipeline
+    expected = simulated_pipeline().model_copy(update={"weights": None})
+    assert PipelineConfig.from_yaml(path) == expected
